@@ -1,0 +1,40 @@
+# gazeattn: make install | test | demo | bench | lint | clean
+PY      ?= python3
+VENV    ?= .venv
+TORCH   ?= torch==2.13.0
+BIN     := $(VENV)/bin
+DEMO_CONFIG ?= configs/demo/pipeline.yaml
+
+.PHONY: help install test demo bench lint clean
+
+help:
+	@echo "make install  create $(VENV), install $(TORCH) first (CPU build here), then gazeattn[dev]"
+	@echo "make test     run the test suite (installs first if $(VENV) is missing)"
+	@echo "make demo     run the whole paper on the synthetic world -> reports/demo/report.md"
+	@echo "make bench    run every benchmark in benchmarks/"
+	@echo "make lint     ruff"
+	@echo "make clean    remove caches, logs and generated data"
+
+$(BIN)/gazeattn: pyproject.toml
+	test -d $(VENV) || $(PY) -m venv $(VENV)
+	$(BIN)/pip install -q $(TORCH)
+	$(BIN)/pip install -q -e .[dev]
+	touch $@
+
+install: $(BIN)/gazeattn
+
+test: $(BIN)/gazeattn
+	$(BIN)/python -m pytest
+
+demo: $(BIN)/gazeattn
+	$(BIN)/gazeattn demo --config $(DEMO_CONFIG)
+
+bench: $(BIN)/gazeattn
+	@for f in benchmarks/bench_*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
+
+lint: $(BIN)/gazeattn
+	$(BIN)/ruff check gazeattn tests benchmarks
+
+clean:
+	rm -rf lightning_logs data reports .pytest_cache .ruff_cache
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -1,0 +1,5 @@
+import sys
+
+from gazeattn.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""Lightning callbacks: attention-map writer, image logging."""

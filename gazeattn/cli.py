@@ -1,0 +1,74 @@
+"""The `gazeattn` command: LightningCLI for fit/validate/test/predict, plus the pipeline's own commands.
+
+Pipeline commands (synth, prepare, table1, ...) are plain typed functions run through jsonargparse,
+so each takes `--config file.yaml` and flags alike. Expected errors (GazeattnError) print one line and exit 2.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+from gazeattn.errors import GazeattnError
+
+# name -> "module:function"; each function's signature is its command line (jsonargparse.CLI).
+# Imported lazily, so `gazeattn --help` never pays for (or breaks on) a stage it does not run.
+COMMANDS: dict[str, str] = {
+    "synth": "gazeattn.synthetic.command:synth",
+    "prepare": "gazeattn.data.prepare:prepare",
+    "table1": "gazeattn.reports.tables:table1",
+    "table2": "gazeattn.reports.tables:table2",
+    "demo": "gazeattn.pipeline:demo",
+}
+
+LIGHTNING_SUBCOMMANDS = ("fit", "validate", "test", "predict")
+
+
+def _load(target: str):
+    module, func = target.split(":")
+    return getattr(importlib.import_module(module), func)
+
+
+def lightning_main(args: list[str] | None = None, run: bool = True):
+    """LightningCLI over every LightningModule and LightningDataModule (subclass mode)."""
+    from lightning.pytorch import LightningDataModule, LightningModule
+    from lightning.pytorch.cli import LightningCLI
+
+    import gazeattn.data  # noqa: F401  (registers the DataModules)
+    import gazeattn.tasks  # noqa: F401  (registers the tasks)
+
+    return LightningCLI(
+        LightningModule,
+        LightningDataModule,
+        subclass_mode_model=True,
+        subclass_mode_data=True,
+        save_config_kwargs={"overwrite": True},
+        args=args,
+        run=run,
+    )
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of the `gazeattn` console script."""
+    argv = list(sys.argv[1:] if args is None else args)
+    try:
+        if argv and argv[0] in COMMANDS:
+            from jsonargparse import CLI
+
+            CLI(_load(COMMANDS[argv[0]]), args=argv[1:], prog=f"gazeattn {argv[0]}")
+        elif argv and argv[0] not in LIGHTNING_SUBCOMMANDS and not argv[0].startswith("-"):
+            names = ", ".join([*LIGHTNING_SUBCOMMANDS, *sorted(COMMANDS)])
+            print(f"gazeattn: unknown command {argv[0]!r}; commands: {names}", file=sys.stderr)
+            return 2
+        else:
+            if argv[:1] in (["-h"], ["--help"]):
+                print("pipeline commands: " + ", ".join(sorted(COMMANDS)) + " (gazeattn NAME --help)")
+            lightning_main(None if args is None else argv)
+    except GazeattnError as err:
+        print(f"gazeattn: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

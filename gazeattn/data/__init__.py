@@ -1,0 +1,1 @@
+"""DataModules and readers of the real formats."""

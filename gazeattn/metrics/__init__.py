@@ -1,0 +1,1 @@
+"""Saliency and control metrics (torchmetrics)."""

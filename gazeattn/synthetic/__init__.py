@@ -1,0 +1,1 @@
+"""A synthetic driving world that writes the real formats."""

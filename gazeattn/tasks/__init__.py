@@ -1,0 +1,1 @@
+"""LightningModules: the saliency and agent tasks."""
