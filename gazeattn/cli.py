@@ -16,8 +16,8 @@ from gazeattn.errors import GazeattnError
 COMMANDS: dict[str, str] = {
     "synth": "gazeattn.synthetic.command:synth",
     "prepare": "gazeattn.data.prepare:prepare",
-    "table1": "gazeattn.reports.tables:table1",
-    "table2": "gazeattn.reports.tables:table2",
+    "table1": "gazeattn.reports.table1:table1",
+    "table2": "gazeattn.reports.table2:table2",
     "demo": "gazeattn.pipeline:demo",
 }
 
