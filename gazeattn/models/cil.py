@@ -1,0 +1,118 @@
+"""Conditional Imitation Learning agents (Codevilla et al. 2018) and the paper's dual-branch agent (Figure 6).
+
+CIL: an image module of 8 convs (32, 32, 64, 64, 128, 128, 256, 256; kernels 5 then 3; strides
+2, 1, 2, 1, 2, 1, 1, 1; no padding; batch norm, ReLU) and FC 512, 512; a speed module FC 128, 128; a joint
+FC 512; five branch heads (follow, left, right, straight, none) of FC 256, 256 and a linear layer giving
+steer, throttle, brake and speed. The command chooses the head. Dropout as the released agent: none on the
+convs, 30% on the image FCs, 50% on the speed FCs, the joint FC and each head's first FC. Xavier-uniform
+weights and bias 0.1, as COiLTraine initialises. The reference nets have 4 heads of 3 controls and a
+separate speed head; the paper uses 5 heads of 4 outputs, as here. `width` scales every layer (1 = paper).
+
+DualBranchCIL: two such conv stacks sharing no weights, one on the raw image and one on the hard-masked
+image (AGIL-style); their features are concatenated and go through two FC layers (512, 512), then the
+same speed module, joint layer and command branching.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+from gazeattn.vocab import COMMANDS
+
+CONV_CHANNELS = (32, 32, 64, 64, 128, 128, 256, 256)
+CONV_KERNELS = (5, 3, 3, 3, 3, 3, 3, 3)
+CONV_STRIDES = (2, 1, 2, 1, 2, 1, 1, 1)
+IMAGE_SIZE = (88, 200)
+OUTPUTS = 4  # steer, throttle, brake, speed
+
+
+def _scaled(n: int, width: float) -> int:
+    return max(1, int(round(n * width)))
+
+
+def _fc(n_in: int, n_out: int, dropout: float) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(n_in, n_out), nn.Dropout(dropout), nn.ReLU(inplace=True))
+
+
+class ConvStack(nn.Sequential):
+    """The CIL image convs: (B, 3, 88, 200) -> flattened features (B, 8192 * width)."""
+
+    def __init__(self, width: float = 1.0) -> None:
+        layers: list[nn.Module] = []
+        c_in = 3
+        for c, k, s in zip(CONV_CHANNELS, CONV_KERNELS, CONV_STRIDES, strict=True):
+            c_out = _scaled(c, width)
+            layers += [nn.Conv2d(c_in, c_out, k, stride=s), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True)]
+            c_in = c_out
+        super().__init__(*layers, nn.Flatten())
+        with torch.no_grad():
+            self.out_features = int(self.eval()(torch.zeros(1, 3, *IMAGE_SIZE)).shape[1])
+        self.train()
+
+
+class BranchedControl(nn.Module):
+    """Speed module, joint layer and the five command heads: image features (B, F) -> controls (B, 4)."""
+
+    def __init__(self, image_features: int, width: float = 1.0) -> None:
+        super().__init__()
+        speed, joint, head = _scaled(128, width), _scaled(512, width), _scaled(256, width)
+        self.speed = nn.Sequential(_fc(1, speed, 0.5), _fc(speed, speed, 0.5))
+        self.joint = _fc(image_features + speed, joint, 0.5)
+        self.heads = nn.ModuleList(
+            nn.Sequential(_fc(joint, head, 0.5), _fc(head, head, 0.0), nn.Linear(head, OUTPUTS)) for _ in COMMANDS
+        )
+
+    def forward(self, features: Tensor, speed: Tensor, command: Tensor) -> Tensor:
+        """features (B, F), speed (B, 1), command (B,) long 0..4 -> the command's head output (B, 4)."""
+        joint = self.joint(torch.cat([features, self.speed(speed)], dim=1))
+        outputs = torch.stack([head(joint) for head in self.heads], dim=1)  # (B, 5, 4); the heads are small
+        return outputs[torch.arange(len(command), device=command.device), command]
+
+
+def init_cil(module: nn.Module) -> None:
+    """Xavier-uniform weights and bias 0.1 on every conv and linear layer (COiLTraine's init)."""
+    for m in module.modules():
+        if isinstance(m, (nn.Conv2d, nn.Linear)):
+            nn.init.xavier_uniform_(m.weight)
+            nn.init.constant_(m.bias, 0.1)
+
+
+class CIL(nn.Module):
+    """CIL agent: batch {image (B, 3, 88, 200) in [0, 1], speed (B, 1), command (B,)} -> (B, 4)."""
+
+    def __init__(self, width: float = 1.0) -> None:
+        super().__init__()
+        if width <= 0:
+            raise ValueError(f"width: must be > 0, got {width}")
+        self.convs = ConvStack(width)
+        fc = _scaled(512, width)
+        self.image_fc = nn.Sequential(_fc(self.convs.out_features, fc, 0.3), _fc(fc, fc, 0.3))
+        self.control = BranchedControl(fc, width)
+        init_cil(self)
+
+    def forward(self, batch: dict[str, Tensor]) -> Tensor:
+        """Steer, throttle, brake, speed (B, 4) from the head of each sample's command."""
+        features = self.image_fc(self.convs(batch["image"]))
+        return self.control(features, batch["speed"], batch["command"])
+
+
+class DualBranchCIL(nn.Module):
+    """Dual-branch agent: {image, image_masked (B, 3, 88, 200), speed (B, 1), command (B,)} -> (B, 4)."""
+
+    def __init__(self, width: float = 1.0) -> None:
+        super().__init__()
+        if width <= 0:
+            raise ValueError(f"width: must be > 0, got {width}")
+        self.convs_raw = ConvStack(width)
+        self.convs_masked = ConvStack(width)
+        fc = _scaled(512, width)
+        n_in = self.convs_raw.out_features + self.convs_masked.out_features
+        self.image_fc = nn.Sequential(_fc(n_in, fc, 0.3), _fc(fc, fc, 0.3))
+        self.control = BranchedControl(fc, width)
+        init_cil(self)
+
+    def forward(self, batch: dict[str, Tensor]) -> Tensor:
+        """Steer, throttle, brake, speed (B, 4) from raw and hard-masked images through the command's head."""
+        features = torch.cat([self.convs_raw(batch["image"]), self.convs_masked(batch["image_masked"])], dim=1)
+        return self.control(self.image_fc(features), batch["speed"], batch["command"])
