@@ -1,0 +1,77 @@
+"""COARSE: the C3D-style 3D conv net of DR(eye)VE (Palazzi et al. 2018), up to conv4b."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+def scaled(channels: int, width: float) -> int:
+    """Channel count `channels` scaled by the width multiplier (at least 1)."""
+    return max(1, round(channels * width))
+
+
+def _conv3d(cin: int, cout: int) -> nn.Sequential:
+    return nn.Sequential(nn.Conv3d(cin, cout, 3, padding=1), nn.ReLU(inplace=True))
+
+
+class C3D(nn.Module):
+    """C3D trunk to conv4b: (B, C, T, H, W) -> (B, 512w, T/4, H/8, W/8), or (T, H/8, W/8) with `pool_time=False`.
+
+    Pools (1,2,2), (2,2,2), (2,2,2) after conv1, conv2 and conv3b, as in DR(eye)VE's COARSE. With
+    `pool_time=False` every pool is (1,2,2), keeping one feature step per frame (RMDN's use).
+    """
+
+    def __init__(self, in_channels: int, width: float = 1.0, pool_time: bool = True):
+        super().__init__()
+        c1, c2, c3, c4 = (scaled(c, width) for c in (64, 128, 256, 512))
+        t = 2 if pool_time else 1
+        self.out_channels = c4
+        self.time_stride = t * t
+        self.features = nn.Sequential(
+            _conv3d(in_channels, c1),
+            nn.MaxPool3d((1, 2, 2)),
+            _conv3d(c1, c2),
+            nn.MaxPool3d((t, 2, 2)),
+            _conv3d(c2, c3),
+            _conv3d(c3, c3),
+            nn.MaxPool3d((t, 2, 2)),
+            _conv3d(c3, c4),
+            _conv3d(c4, c4),
+        )
+
+    def forward(self, clip: torch.Tensor) -> torch.Tensor:
+        """(B, C, T, H, W) -> (B, 512w, T / time_stride, H/8, W/8)."""
+        return self.features(clip)
+
+
+class Coarse(nn.Module):
+    """COARSE: C3D to conv4b, time pooled to one step, bilinear x8 back to the input size, 1-channel conv + ReLU.
+
+    `features` (shared by the full and the crop stream of a saliency branch) gives the upsampled
+    (B, 512w, H, W) features; `forward` adds this stream's own 1-channel 3x3 conv and ReLU.
+    """
+
+    def __init__(self, in_channels: int, frames: int = 16, width: float = 1.0):
+        super().__init__()
+        if frames < 4 or frames % 4:
+            raise ValueError(
+                f"frames: COARSE pools time by 4 and needs a clip length divisible by 4, got {frames}"
+            )
+        self.frames = frames
+        self.trunk = C3D(in_channels, width)
+        self.head = nn.Sequential(nn.Conv2d(self.trunk.out_channels, 1, 3, padding=1), nn.ReLU())
+
+    def features(self, clip: torch.Tensor) -> torch.Tensor:
+        """(B, C, T, H, W) -> (B, 512w, H, W): conv4b features, max over the T/4 remaining steps, upsampled."""
+        if clip.ndim != 5 or clip.shape[2] != self.frames or clip.shape[-1] % 8 or clip.shape[-2] % 8:
+            raise ValueError(
+                f"clip: expected (B, C, {self.frames}, H, W) with H, W divisible by 8, got {tuple(clip.shape)}"
+            )
+        x = self.trunk(clip).amax(dim=2)  # the reference's MaxPool3D((T/4, 1, 1))
+        return F.interpolate(x, size=clip.shape[-2:], mode="bilinear", align_corners=False)
+
+    def forward(self, clip: torch.Tensor) -> torch.Tensor:
+        """(B, C, T, H, W) -> (B, 1, H, W) non-negative coarse saliency map."""
+        return self.head(self.features(clip))

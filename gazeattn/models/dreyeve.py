@@ -1,0 +1,245 @@
+"""DR(eye)VE (Palazzi et al. 2018) and the paper's Intention-Branched DR(eye)VE.
+
+SaliencyBranch (COARSE + REFINE + crop stream) for one domain, MultiBranch (RGB and flow branches fused
+with learned weights) and IntentionBranched (one MultiBranch per high-level command).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from gazeattn.errors import DataError
+from gazeattn.models.c3d import Coarse, scaled
+from gazeattn.vocab import COMMANDS, NUM_INTENTIONS
+
+DOMAIN_CHANNELS = {"rgb": 3, "flow": 2}
+
+
+def _check_size(batch: Mapping[str, torch.Tensor], key: str, size: int) -> torch.Tensor:
+    x = batch[key]
+    if x.shape[-2:] != (size, size):
+        raise ValueError(f"batch[{key!r}]: expected frames of {size}x{size}, got {tuple(x.shape)}")
+    return x
+
+
+class Refine(nn.Module):
+    """REFINE: (B, C+1, Hf, Wf) upsampled coarse map and last frame -> (B, 1, Hf, Wf) map >= 0.
+
+    Conv 32, 16, 8 (3x3, LeakyReLU 0.001), conv 1 (3x3), ReLU.
+    """
+
+    def __init__(self, in_channels: int, width: float = 1.0):
+        super().__init__()
+        layers: list[nn.Module] = []
+        cin = in_channels
+        for cout in (scaled(32, width), scaled(16, width), scaled(8, width)):
+            layers += [nn.Conv2d(cin, cout, 3, padding=1), nn.LeakyReLU(0.001)]
+            cin = cout
+        layers += [nn.Conv2d(cin, 1, 3, padding=1), nn.ReLU()]
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, C+1, H, W) -> (B, 1, H, W)."""
+        return self.net(x)
+
+
+class SaliencyBranch(nn.Module):
+    """One DR(eye)VE saliency branch for `domain` (rgb or flow): full stream COARSE -> REFINE, and crop stream.
+
+    Reads `{domain}_coarse` (B, C, T, Hc, Wc), `{domain}_last` (B, C, Hf, Wf) and, when present,
+    `{domain}_crop` (B, C, T, h, w); returns {"full": (B, Hf, Wf), "crop": (B, h, w)}, both >= 0.
+    The crop stream shares COARSE's weights up to its own 1-channel conv + ReLU.
+    """
+
+    def __init__(
+        self,
+        domain: str = "rgb",
+        frames: int = 16,
+        coarse_size: int = 112,
+        full_size: int = 448,
+        crop_size: int = 112,
+        width: float = 1.0,
+    ):
+        super().__init__()
+        if domain not in DOMAIN_CHANNELS:
+            raise ValueError(f"domain: expected one of {sorted(DOMAIN_CHANNELS)}, got {domain!r}")
+        for name, size in (("coarse_size", coarse_size), ("full_size", full_size), ("crop_size", crop_size)):
+            if size < 8 or size % 8:
+                raise ValueError(f"{name}: COARSE needs a size divisible by 8, got {size}")
+        channels = DOMAIN_CHANNELS[domain]
+        self.domain, self.full_size, self.coarse_size, self.crop_size = (
+            domain,
+            full_size,
+            coarse_size,
+            crop_size,
+        )
+        self.coarse = Coarse(channels, frames, width)
+        self.crop_head = nn.Sequential(nn.Conv2d(self.coarse.trunk.out_channels, 1, 3, padding=1), nn.ReLU())
+        self.refine = Refine(channels + 1, width)
+
+    def forward(self, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Batch dict -> {"full": (B, Hf, Wf), "crop": (B, h, w) if `{domain}_crop` is in the batch}."""
+        d = self.domain
+        coarse = self.coarse(_check_size(batch, f"{d}_coarse", self.coarse_size))
+        last = _check_size(batch, f"{d}_last", self.full_size)
+        up = F.interpolate(coarse, size=last.shape[-2:], mode="bilinear", align_corners=False)
+        out = {"full": self.refine(torch.cat([up, last], dim=1)).squeeze(1)}
+        if f"{d}_crop" in batch:
+            crop = _check_size(batch, f"{d}_crop", self.crop_size)
+            out["crop"] = self.crop_head(self.coarse.features(crop)).squeeze(1)
+        return out
+
+
+def model_class_name(model: nn.Module) -> str:
+    """Dotted class path of a model, as SaliencyTask stores it in its checkpoints (`model_class`)."""
+    return f"{type(model).__module__}.{type(model).__qualname__}"
+
+
+def load_model_weights(model: nn.Module, path: str | Path) -> None:
+    """Load `model`'s weights from a SaliencyTask checkpoint or a plain state dict; DataError if they do not fit."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(path, "checkpoint not found")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # noqa: BLE001 (any unpickling failure means the same to the user)
+        raise DataError(path, f"not a readable torch checkpoint ({type(err).__name__})") from None
+    if not isinstance(ckpt, dict):
+        raise DataError(path, f"expected a checkpoint dict, got {type(ckpt).__name__}")
+    expected = model_class_name(model)
+    if "state_dict" in ckpt:
+        found = ckpt.get("model_class")
+        if found is not None and found != expected:
+            raise DataError(path, f"model_class is {found}, expected {expected}")
+        state = {k[len("model.") :]: v for k, v in ckpt["state_dict"].items() if k.startswith("model.")}
+    else:
+        state = ckpt
+    own = model.state_dict()
+    missing = sorted(set(own) - set(state))
+    unexpected = sorted(set(state) - set(own))
+    wrong = [k for k in own if k in state and tuple(state[k].shape) != tuple(own[k].shape)]
+    if missing or unexpected or wrong:
+        first = (
+            f"missing {missing[0]}"
+            if missing
+            else f"unexpected {unexpected[0]}"
+            if unexpected
+            else f"{wrong[0]} has shape {tuple(state[wrong[0]].shape)}, expected {tuple(own[wrong[0]].shape)}"
+        )
+        raise DataError(path, f"weights do not fit {expected} ({first})")
+    model.load_state_dict(state)
+
+
+_ONE = math.log(math.e - 1.0)  # softplus(_ONE) == 1: fusion starts as the reference's plain sum
+
+
+class MultiBranch(nn.Module):
+    """DR(eye)VE with several domain branches (RGB + flow), fused by learned non-negative weights, then ReLU.
+
+    The reference sums the branch maps; the paper lets the network learn the weight of each branch, so
+    here full = ReLU(sum_d softplus(a_d) * full_d) (and the same for crop, with its own weights), with
+    softplus(a_d) = 1 at the start. `checkpoints` maps a domain to a trained SaliencyBranch checkpoint.
+    """
+
+    def __init__(
+        self,
+        domains: Sequence[str] = ("rgb", "flow"),
+        checkpoints: Mapping[str, str] | None = None,
+        frames: int = 16,
+        coarse_size: int = 112,
+        full_size: int = 448,
+        crop_size: int = 112,
+        width: float = 1.0,
+    ):
+        super().__init__()
+        domains = list(domains)
+        if not domains or len(set(domains)) != len(domains):
+            raise ValueError(f"domains: expected distinct domains, got {domains}")
+        checkpoints = dict(checkpoints or {})
+        unknown = sorted(set(checkpoints) - set(domains))
+        if unknown:
+            raise ValueError(f"checkpoints: {unknown} are not among the domains {domains}")
+        self.branches = nn.ModuleDict(
+            {d: SaliencyBranch(d, frames, coarse_size, full_size, crop_size, width) for d in domains}
+        )
+        for d, path in checkpoints.items():
+            load_model_weights(self.branches[d], path)
+        self.fusion = nn.Parameter(torch.full((2, len(domains)), _ONE))  # rows: full, crop
+
+    def weights(self) -> torch.Tensor:
+        """(2, D) non-negative fusion weights: row 0 for the full maps, row 1 for the crop maps."""
+        return F.softplus(self.fusion)
+
+    def forward(self, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Batch dict -> {"full": (B, Hf, Wf), "crop": (B, h, w) when every branch has its crop}."""
+        outs = [branch(batch) for branch in self.branches.values()]
+        w = self.weights()
+        fused = {"full": torch.relu(sum(w[0, i] * o["full"] for i, o in enumerate(outs)))}
+        if all("crop" in o for o in outs):
+            fused["crop"] = torch.relu(sum(w[1, i] * o["crop"] for i, o in enumerate(outs)))
+        return fused
+
+
+class IntentionBranched(nn.Module):
+    """Intention-Branched DR(eye)VE: one MultiBranch per command (follow, left, right, straight).
+
+    `batch["command"]` (B,) long 0..4 picks the branch of each sample ('none' = 4 uses follow). A batch
+    with mixed commands runs each branch once, on its own samples. Each branch starts from the same
+    `checkpoints` (domain -> trained SaliencyBranch) when given.
+    """
+
+    def __init__(
+        self,
+        domains: Sequence[str] = ("rgb", "flow"),
+        checkpoints: Mapping[str, str] | None = None,
+        frames: int = 16,
+        coarse_size: int = 112,
+        full_size: int = 448,
+        crop_size: int = 112,
+        width: float = 1.0,
+    ):
+        super().__init__()
+        first = MultiBranch(domains, checkpoints, frames, coarse_size, full_size, crop_size, width)
+        self.intentions = nn.ModuleList([first])
+        for _ in range(1, NUM_INTENTIONS):
+            other = MultiBranch(domains, None, frames, coarse_size, full_size, crop_size, width)
+            other.load_state_dict(first.state_dict())
+            self.intentions.append(other)
+
+    def forward(self, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Batch dict with `command` (B,) -> {"full": (B, Hf, Wf), "crop": (B, h, w)} from each sample's branch."""
+        command = batch["command"]
+        if command.ndim != 1 or command.dtype in (torch.float16, torch.float32, torch.float64):
+            raise ValueError(
+                f"batch['command']: expected (B,) integer indices, got {command.dtype} {tuple(command.shape)}"
+            )
+        bad = (command < 0) | (command >= len(COMMANDS))
+        if bool(bad.any()):
+            raise ValueError(
+                f"batch['command']: indices must be in 0..{len(COMMANDS) - 1} ({', '.join(COMMANDS)}), "
+                f"got {sorted(set(command[bad].tolist()))}"
+            )
+        intent = torch.where(command >= NUM_INTENTIONS, torch.zeros_like(command), command)
+        size = command.shape[0]
+        fused: dict[str, torch.Tensor] = {}
+        for i, branch in enumerate(self.intentions):
+            idx = (intent == i).nonzero().squeeze(1)
+            if idx.numel() == 0:
+                continue
+            if idx.numel() == size:
+                return branch(batch)
+            sub = {
+                k: v.index_select(0, idx) if torch.is_tensor(v) and v.ndim and v.shape[0] == size else v
+                for k, v in batch.items()
+            }
+            for key, value in branch(sub).items():
+                if key not in fused:
+                    fused[key] = value.new_zeros((size, *value.shape[1:]))
+                fused[key] = fused[key].index_copy(0, idx, value)
+        return fused

@@ -1,0 +1,80 @@
+"""MLNet (Cornia et al. 2016): multi-level VGG-16 features, a saliency head and a learned prior, from scratch."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from gazeattn.models.c3d import scaled
+
+
+def vgg_block(cin: int, cout: int, convs: int) -> nn.Sequential:
+    """`convs` 3x3 convs with ReLU, (B, cin, H, W) -> (B, cout, H, W)."""
+    layers: list[nn.Module] = []
+    for i in range(convs):
+        layers += [nn.Conv2d(cin if i == 0 else cout, cout, 3, padding=1), nn.ReLU(inplace=True)]
+    return nn.Sequential(*layers)
+
+
+class MLNet(nn.Module):
+    """MLNet on the last full frame `rgb_last` (B, 3, Hf, Wf) -> {"full": (B, Hf, Wf) >= 0}.
+
+    VGG-16 conv1-conv5 with pool4 at stride 1 (features at 1/8); conv3, conv4 and conv5 features
+    concatenated (1280 channels at width 1), dropout 0.5, 3x3 conv 64 + ReLU, 1x1 conv 1 + ReLU, times a
+    learned non-negative `prior_size` x `prior_size` prior upsampled bilinearly; the map is upsampled to Hf.
+    Trained by its own loss (`loss`), as in the MLNet paper.
+    """
+
+    def __init__(self, full_size: int = 448, width: float = 1.0, prior_size: int = 6, dropout: float = 0.5):
+        super().__init__()
+        if full_size < 8 or full_size % 8:
+            raise ValueError(f"full_size: MLNet needs a size divisible by 8, got {full_size}")
+        c1, c2, c3, c4 = (scaled(c, width) for c in (64, 128, 256, 512))
+        self.full_size = full_size
+        self.block1, self.block2 = vgg_block(3, c1, 2), vgg_block(c1, c2, 2)
+        self.block3, self.block4, self.block5 = (
+            vgg_block(c2, c3, 3),
+            vgg_block(c3, c4, 3),
+            vgg_block(c4, c4, 3),
+        )
+        self.head = nn.Sequential(
+            nn.Dropout2d(dropout),
+            nn.Conv2d(c3 + 2 * c4, scaled(64, width), 3, padding=1),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(scaled(64, width), 1, 1),
+            nn.ReLU(),
+        )
+        self.prior = nn.Parameter(torch.full((1, 1, prior_size, prior_size), math.log(math.e - 1.0)))
+
+    def forward(self, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Batch dict with `rgb_last` (B, 3, Hf, Wf) -> {"full": (B, Hf, Wf)}."""
+        x = batch["rgb_last"]
+        if x.shape[-2:] != (self.full_size, self.full_size):
+            raise ValueError(
+                f"batch['rgb_last']: expected {self.full_size}x{self.full_size} frames, got {tuple(x.shape)}"
+            )
+        x = F.max_pool2d(self.block1(x), 2)
+        x = F.max_pool2d(self.block2(x), 2)
+        f3 = F.max_pool2d(self.block3(x), 2)
+        f4 = F.max_pool2d(F.pad(self.block4(f3), (0, 1, 0, 1), mode="replicate"), 2, stride=1)
+        f5 = self.block5(f4)
+        sal = self.head(torch.cat([f3, f4, f5], dim=1))
+        prior = F.interpolate(
+            F.softplus(self.prior), size=sal.shape[-2:], mode="bilinear", align_corners=False
+        )
+        full = F.interpolate(
+            sal * prior, size=(self.full_size, self.full_size), mode="bilinear", align_corners=False
+        )
+        return {"full": full.squeeze(1)}
+
+    def loss(self, out: Mapping[str, torch.Tensor], batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        """MLNet's loss: mean(((p / max p) - y)^2 / (1 - y + 0.1)), y the target scaled to max 1."""
+        p = out["full"]
+        y = batch["target"]
+        p = p / (p.amax(dim=(-2, -1), keepdim=True) + 1e-7)
+        y = y / (y.amax(dim=(-2, -1), keepdim=True) + 1e-7)
+        return ((p - y) ** 2 / (1.0 - y + 0.1)).mean()
