@@ -103,10 +103,15 @@ def write_dreyeve(root: Path, seq: int, n: int = 6, width: int = 40, height: int
         (folder / "frames").mkdir(exist_ok=True)
         (folder / "saliency_fix").mkdir(exist_ok=True)
         for t in range(n):
-            cv2.imwrite(str(folder / "frames" / f"{t + 1:06d}.jpg"), cv2.cvtColor(frames[t], cv2.COLOR_RGB2BGR))
+            cv2.imwrite(
+                str(folder / "frames" / f"{t + 1:06d}.jpg"), cv2.cvtColor(frames[t], cv2.COLOR_RGB2BGR)
+            )
             cv2.imwrite(str(folder / "saliency_fix" / f"{t + 1:06d}.png"), maps[t])
     else:
-        for fname, stack in (("video_garmin.avi", frames), ("video_saliency.avi", np.repeat(maps[..., None], 3, -1))):
+        for fname, stack in (
+            ("video_garmin.avi", frames),
+            ("video_saliency.avi", np.repeat(maps[..., None], 3, -1)),
+        ):
             vw = cv2.VideoWriter(str(folder / fname), cv2.VideoWriter_fourcc(*"MJPG"), 25, (width, height))
             for img in stack:
                 vw.write(cv2.cvtColor(img, cv2.COLOR_RGB2BGR))

@@ -1,0 +1,66 @@
+"""The small interface every gaze data set offers: episodes of frames with per-frame gaze or fixation maps.
+
+A reader is a function `open_episodes(root) -> list[Episode]` (registered in `READERS`) that checks the
+tables and file lists up front (so bad input fails before anything is written) and reads pixels lazily.
+Ground truth comes either as 3-D gaze (`gaze`, projected by `gazeattn.fixations`) or as ready maps (`maps`).
+A new data set is one new file with one such function.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Gaze", "Episode", "READERS", "open_episodes"]
+
+
+@dataclass(frozen=True)
+class Gaze:
+    """3-D gaze of an episode: gaze_world (N, 3) metres (NaN rows: tracker lost), cam_to_world (N, 4, 4), K (3, 3)."""
+
+    gaze_world: np.ndarray
+    cam_to_world: np.ndarray
+    K: np.ndarray
+
+
+@dataclass
+class Episode:
+    """One episode: N frames of `width` x `height`, per-frame command index (N,) and driving flag (N,)."""
+
+    name: str
+    source: str  # reader name, e.g. "recording", "dreyeve"
+    town: str
+    fps: float
+    width: int
+    height: int
+    commands: np.ndarray  # (N,) int 0..4 (vocab.COMMANDS)
+    driving: np.ndarray  # (N,) bool: label 'driving' (False: 'traffic')
+    frames: Callable[[], Iterator[np.ndarray]]  # yields (H, W, 3) uint8 RGB, N of them
+    gaze: Gaze | None = None  # 3-D gaze (recordings) ...
+    maps: Callable[[], Iterator[np.ndarray]] | None = None  # ... or (H, W) float maps >= 0 (DR(eye)VE)
+    speed: np.ndarray | None = None  # (N,) forward speed, m/s
+    split: str | None = None  # the data set's default split ("train"/"test"), if it has one
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def num_frames(self) -> int:
+        """Number of frames N."""
+        return len(self.commands)
+
+
+# reader name -> "module:function" returning list[Episode] for a root folder
+READERS: dict[str, str] = {
+    "recording": "gazeattn.data.recording:open_episodes",
+    "dreyeve": "gazeattn.data.dreyeve:open_episodes",
+}
+
+
+def open_episodes(reader: str, root: str, **kwargs) -> list[Episode]:
+    """Episodes of `root` read by the reader named `reader` (a key of READERS)."""
+    if reader not in READERS:
+        raise ValueError(f"reader: unknown {reader!r}; known: {sorted(READERS)}")
+    module, func = READERS[reader].split(":")
+    return getattr(importlib.import_module(module), func)(root, **kwargs)
