@@ -1,0 +1,444 @@
+"""`gazeattn prepare`: recordings (or DR(eye)VE) -> the gaze cache of docs/cache.md.
+
+Per episode: frames at the full and coarse sizes, Farneback flow on the full-size frames (and resized to the
+coarse size), the sum-normalised fixation map of every frame, the window's gaze points, empty flag,
+command and label. Atomic per episode, resumable, parallel over processes, shardable.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import fnmatch
+import itertools
+import json
+import multiprocessing as mp
+import queue
+from pathlib import Path
+
+import cv2
+import h5py
+import numpy as np
+from tqdm import tqdm
+
+from gazeattn.data import cache as layout
+from gazeattn.data.episodes import Episode, open_episodes
+from gazeattn.errors import DataError, GazeattnError
+from gazeattn.flow import FLOW_QUANT, episode_flow, farneback_params, quantise_flow, resize_flow
+from gazeattn.io import atomic_path
+from gazeattn.vocab import COMMANDS
+
+__all__ = ["prepare", "assign_splits", "summarise"]
+
+SPLITS = ("train", "val", "test")
+CHUNK = 64  # frames of fixation maps computed at once (bounds memory at 448x448)
+PROGRESS_EVERY = 16  # frames between progress messages from a worker
+
+
+def assign_splits(
+    names: list[str], patterns: dict[str, list[str]] | None, defaults: dict[str, str | None]
+) -> dict:
+    """Split name (or None) of every episode: the first split whose fnmatch patterns match, else the reader's default."""
+    patterns = patterns or {}
+    unknown = sorted(set(patterns) - set(SPLITS))
+    if unknown:
+        raise ValueError(f"splits: unknown split(s) {unknown}; known: {list(SPLITS)}")
+    out = {}
+    for name in names:
+        hits = [s for s in SPLITS if any(fnmatch.fnmatchcase(name, p) for p in patterns.get(s, []))]
+        if len(hits) > 1:
+            raise ValueError(f"splits: episode {name!r} matches several splits {hits}")
+        out[name] = hits[0] if hits else (None if patterns else defaults.get(name))
+    return out
+
+
+def _settings(
+    full: int, coarse: int, sigma: float, window: int, farneback: dict, compression: str | None
+) -> dict:
+    return {
+        "version": layout.VERSION,
+        "full_size": [full, full],
+        "coarse_size": [coarse, coarse],
+        "sigma": float(sigma),
+        "window": int(window),
+        "farneback": farneback,
+        "flow_quant": FLOW_QUANT,
+        "compression": compression,
+    }
+
+
+def _resize(img: np.ndarray, size: int) -> np.ndarray:
+    h, w = img.shape[:2]
+    interp = cv2.INTER_AREA if size <= min(h, w) else cv2.INTER_LINEAR
+    return cv2.resize(img, (size, size), interpolation=interp)
+
+
+def _gaze_chunks(ep: Episode, full: int, sigma: float, window: int):
+    """Yield (maps (n, F, F) sum 1 or 0, empty (n,), uv (n, 2w+1, 2) at full size, valid (n, 2w+1)) by chunks."""
+    from gazeattn import fixations
+
+    g, n = ep.gaze, ep.num_frames
+    lost = ~np.isfinite(g.gaze_world).all(axis=1)
+    # sigma is given at the full size; the maps are drawn at the native size's pixel scale first
+    scale = np.array([full / ep.width, full / ep.height])
+    for a in range(0, n, CHUNK):
+        b = min(n, a + CHUNK)
+        lo, hi = max(0, a - window), min(n, b + window)  # the window's context, so chunks join seamlessly
+        gw, pose = g.gaze_world[lo:hi], g.cam_to_world[lo:hi]
+        maps, empty = fixations.episode_fixation_maps(
+            gw, pose, g.K, ep.width, ep.height, sigma, window=window, out_size=(full, full)
+        )
+        uv, valid = fixations.episode_gaze_uv(gw, pose, g.K, ep.width, ep.height, window=window)
+        sl = slice(a - lo, b - lo)
+        maps, empty = np.asarray(maps[sl], np.float64), np.asarray(empty[sl], bool) | lost[a:b]
+        sums = maps.reshape(len(maps), -1).sum(axis=1)
+        empty |= ~(sums > 0)
+        maps = np.where(empty[:, None, None], 0.0, maps / np.where(sums > 0, sums, 1.0)[:, None, None])
+        yield maps.astype(np.float32), empty, (uv[sl] * scale).astype(np.float32), np.asarray(valid[sl], bool)
+
+
+def _map_chunks(ep: Episode, full: int, window: int):
+    """Like _gaze_chunks for data sets that give maps: the map's maximum pixel is its one fixation point."""
+    maps, empties, uvs, valids = [], [], [], []
+    k = 2 * window + 1
+    for m in ep.maps():
+        m = np.clip(_resize(np.asarray(m, np.float32), full), 0.0, None).astype(np.float64)
+        s = m.sum()
+        uv, valid = np.zeros((k, 2), np.float32), np.zeros(k, bool)
+        if s > 0:
+            y, x = np.unravel_index(int(np.argmax(m)), m.shape)
+            uv[window] = (x + 0.5, y + 0.5)
+            valid[window] = True
+        maps.append((m / s if s > 0 else m).astype(np.float32))
+        empties.append(not s > 0)
+        uvs.append(uv)
+        valids.append(valid)
+        if len(maps) == CHUNK:
+            yield np.stack(maps), np.array(empties), np.stack(uvs), np.stack(valids)
+            maps, empties, uvs, valids = [], [], [], []
+    if maps:
+        yield np.stack(maps), np.array(empties), np.stack(uvs), np.stack(valids)
+
+
+def _write_episode(ep: Episode, path: Path, settings: dict, progress) -> None:
+    full, coarse = settings["full_size"][0], settings["coarse_size"][0]
+    window, n = settings["window"], ep.num_frames
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as h5:
+        layout.create_episode(h5, n, (full, full), (coarse, coarse), window, settings["compression"])
+        for name in ("flow_full", "flow_coarse"):
+            h5[name].attrs["quant"] = FLOW_QUANT
+        frames, for_flow = itertools.tee(_resize(f, full) for f in ep.frames())
+        count = 0
+        for t, (frame, flow) in enumerate(
+            zip(frames, episode_flow(for_flow, **settings["farneback"]), strict=True)
+        ):
+            h5["rgb_full"][t] = frame
+            h5["rgb_coarse"][t] = _resize(frame, coarse)
+            h5["flow_full"][t] = quantise_flow(flow)
+            h5["flow_coarse"][t] = quantise_flow(resize_flow(flow, coarse, coarse))
+            count += 1
+            if count % PROGRESS_EVERY == 0:
+                progress(PROGRESS_EVERY)
+        if count != n:
+            raise DataError(path, f"episode {ep.name!r}: read {count} frames, expected {n}")
+        chunks = (
+            _gaze_chunks(ep, full, settings["sigma"], window)
+            if ep.gaze is not None
+            else _map_chunks(ep, full, window)
+        )
+        empty = np.zeros(n, bool)
+        map_sum = np.zeros((full, full), np.float64)
+        t = 0
+        for maps, emp, uv, valid in chunks:
+            b = t + len(maps)
+            h5["target"][t:b] = maps
+            h5["fixation_uv"][t:b] = uv
+            h5["fixation_valid"][t:b] = valid
+            empty[t:b] = emp
+            map_sum += maps.sum(axis=0, dtype=np.float64)
+            t = b
+        if t != n:
+            raise DataError(path, f"episode {ep.name!r}: {t} fixation maps for {n} frames")
+        h5.create_dataset("empty", data=empty)
+        h5.create_dataset("command", data=ep.commands.astype(np.int8))
+        h5.create_dataset("driving", data=ep.driving.astype(bool))
+        speed = ep.speed if ep.speed is not None else np.full(n, np.nan)
+        h5.create_dataset("speed", data=np.asarray(speed, np.float32))
+        h5.create_dataset("map_sum", data=map_sum)
+        lost = int((~np.isfinite(ep.gaze.gaze_world).all(axis=1)).sum()) if ep.gaze is not None else 0
+        h5.attrs.update(
+            {
+                "settings": json.dumps(settings),
+                "episode": ep.name,
+                "source": ep.source,
+                "town": ep.town,
+                "fps": ep.fps,
+                "frames": n,
+                "width": ep.width,
+                "height": ep.height,
+                "empty_frames": int(empty.sum()),
+                "lost_gaze_frames": lost,
+                "traffic_frames": int((~ep.driving).sum()),
+                "command_frames": json.dumps([int((ep.commands == i).sum()) for i in range(len(COMMANDS))]),
+            }
+        )
+    progress(count % PROGRESS_EVERY)
+
+
+# ---- worker side -------------------------------------------------------------------------------------
+
+_WORKER: dict = {}
+
+
+def _init_worker(progress_queue) -> None:
+    cv2.setNumThreads(1)  # parallelism comes from processes; one OpenCV thread each
+    _WORKER["progress"] = progress_queue.put
+
+
+def _job(reader: str, root: str, options: dict, name: str, path: str, settings: dict) -> None:
+    key = (reader, root, json.dumps(options, sort_keys=True))
+    if _WORKER.get("key") != key:  # each process opens the data set once
+        _WORKER["episodes"] = {e.name: e for e in open_episodes(reader, root, **options)}
+        _WORKER["key"] = key
+    try:
+        _write_episode(_WORKER["episodes"][name], Path(path), settings, _WORKER["progress"])
+    except GazeattnError as err:  # DataError(path, problem) does not unpickle; send its one line
+        raise GazeattnError(str(err)) from None
+
+
+# ---- main side ---------------------------------------------------------------------------------------
+
+
+def _parse_shard(shard: str | None) -> tuple[int, int]:
+    if shard is None:
+        return 0, 1
+    try:
+        i, n = (int(x) for x in shard.split("/"))
+    except ValueError:
+        raise ValueError(f"shard: expected 'i/n' with 0 <= i < n, got {shard!r}") from None
+    if not 0 <= i < n:
+        raise ValueError(f"shard: expected 'i/n' with 0 <= i < n, got {shard!r}")
+    return i, n
+
+
+def _check_done(path: Path, settings: dict) -> bool:
+    if not path.is_file():
+        return False
+    try:
+        with h5py.File(path, "r") as h5:
+            old = json.loads(h5.attrs["settings"])
+    except (OSError, KeyError, ValueError):
+        raise DataError(path, "unreadable cache file; delete it to prepare the episode again") from None
+    if old != settings:
+        changed = sorted(k for k in settings if old.get(k) != settings[k])
+        raise DataError(path, f"prepared with other settings ({', '.join(changed)}); use a new cache folder")
+    return True
+
+
+def _run(jobs: list[tuple], workers: int, total: int) -> None:
+    bar = tqdm(total=total, unit="frame", desc="prepare", disable=total == 0)
+    try:
+        if workers == 1:
+            threads = cv2.getNumThreads()
+            cv2.setNumThreads(1)
+            _WORKER["progress"] = bar.update
+            try:
+                for job in jobs:
+                    _job(*job)
+            finally:
+                cv2.setNumThreads(threads)
+            return
+        ctx = mp.get_context("spawn")
+        q = ctx.Queue()
+        with cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, initargs=(q,)) as pool:
+            futures = [pool.submit(_job, *job) for job in jobs]
+            pending = set(futures)
+            try:
+                while pending:
+                    done, pending = cf.wait(pending, timeout=0.2, return_when=cf.FIRST_COMPLETED)
+                    while True:
+                        try:
+                            bar.update(q.get_nowait())
+                        except queue.Empty:
+                            break
+                    for f in done:
+                        f.result()
+            except BaseException:
+                for f in pending:
+                    f.cancel()
+                raise
+    finally:
+        _WORKER.clear()
+        bar.close()
+
+
+def summarise(index: dict) -> dict:
+    """The paper-style summary of an index: frames, empty %, traffic %, frames per command, frames per split."""
+    eps = index["episodes"].values()
+    frames = sum(e["frames"] for e in eps)
+    empty = sum(e["empty_frames"] for e in eps)
+    traffic = sum(e["traffic_frames"] for e in eps)
+    pct = (lambda k: round(100.0 * k / frames, 2)) if frames else (lambda k: 0.0)
+    return {
+        "episodes": len(index["episodes"]),
+        "frames": frames,
+        "empty_frames": empty,
+        "empty_pct": pct(empty),
+        "lost_gaze_frames": sum(e["lost_gaze_frames"] for e in eps),
+        "traffic_frames": traffic,
+        "traffic_pct": pct(traffic),
+        "driving_frames": frames - traffic,
+        "frames_per_command": {c: sum(e["command_frames"][c] for e in eps) for c in COMMANDS},
+        "frames_per_split": {
+            str(s): sum(e["frames"] for e in eps if e["split"] == s)
+            for s in sorted({str(e["split"]) for e in eps})
+        },
+    }
+
+
+def _finish(cache: Path, names: list[str], splits: dict, settings: dict, flow_scale: float) -> dict:
+    episodes, map_sum, map_frames, train = {}, None, 0, []
+    for name in names:
+        path = layout.episode_path(cache, name)
+        with h5py.File(path, "r") as h5:
+            a = h5.attrs
+            episodes[name] = {
+                "file": str(path.relative_to(cache)),
+                "source": str(a["source"]),
+                "town": str(a["town"]),
+                "fps": float(a["fps"]),
+                "frames": int(a["frames"]),
+                "empty_frames": int(a["empty_frames"]),
+                "lost_gaze_frames": int(a["lost_gaze_frames"]),
+                "traffic_frames": int(a["traffic_frames"]),
+                "command_frames": dict(zip(COMMANDS, json.loads(a["command_frames"]), strict=True)),
+                "split": splits[name],
+            }
+            if splits[name] == "train":
+                s = h5["map_sum"][()]
+                map_sum = s if map_sum is None else map_sum + s
+                map_frames += int(a["frames"]) - int(a["empty_frames"])
+                train.append(name)
+    if not map_frames:
+        raise ValueError("splits: no non-empty training frames for the mean map G (set splits.train)")
+    index = {
+        "version": layout.VERSION,
+        "full_size": settings["full_size"],
+        "coarse_size": settings["coarse_size"],
+        "window": settings["window"],
+        "sigma": settings["sigma"],
+        "flow_scale": float(flow_scale),
+        "flow_quant": FLOW_QUANT,
+        "farneback": settings["farneback"],
+        "episodes": episodes,
+    }
+    summary = summarise(index)
+    with atomic_path(cache / layout.MEAN_MAP) as tmp:
+        layout.write_mean_map(tmp, map_sum / map_sum.sum(), train, map_frames)
+    with atomic_path(cache / layout.SUMMARY) as tmp:
+        tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    with atomic_path(cache / layout.INDEX) as tmp:  # last: its presence means the cache is complete
+        tmp.write_text(json.dumps(index, indent=2) + "\n")
+    return summary
+
+
+def _print_summary(s: dict) -> None:
+    print(f"episodes {s['episodes']}, frames {s['frames']}")
+    print(
+        f"empty frames {s['empty_frames']} ({s['empty_pct']:.2f}%), of which gaze lost (NaN) {s['lost_gaze_frames']}"
+    )
+    print(
+        f"traffic frames {s['traffic_frames']} ({s['traffic_pct']:.2f}%), driving frames {s['driving_frames']}"
+    )
+    print("frames per command: " + ", ".join(f"{c} {n}" for c, n in s["frames_per_command"].items()))
+    print("frames per split: " + ", ".join(f"{k} {n}" for k, n in s["frames_per_split"].items()))
+
+
+def prepare(
+    *,
+    root: str,
+    cache: str,
+    reader: str = "recording",
+    reader_options: dict | None = None,
+    episodes: list[str] | None = None,
+    splits: dict[str, list[str]] | None = None,
+    full_size: int = 448,
+    coarse_size: int = 112,
+    sigma: float = 16.0,
+    window: int = 12,
+    farneback: dict | None = None,
+    flow_scale: float = 10.0,
+    compression: str | None = "lzf",
+    workers: int = 1,
+    shard: str | None = None,
+) -> dict | None:
+    """Prepare the gaze cache of `root` (read by `reader`) into `cache`; returns the summary once all episodes are done.
+
+    Args:
+        root: data folder (`<root>/recordings/<episode>/` for 'recording', `<root>/NN/` for 'dreyeve').
+        cache: output folder: episodes/<episode>.h5, index.json, mean_map.h5, summary.json.
+        reader: 'recording' or 'dreyeve'.
+        reader_options: keyword arguments of the reader (dreyeve: sequences: [1, 2, ...]).
+        episodes: fnmatch patterns of the episodes to prepare (default: all).
+        splits: {train|val|test: [fnmatch patterns]}; default: the reader's own split (DR(eye)VE 01-37 train).
+            The mean map G is the mean fixation map of the train split.
+        full_size: side of the full-size square frames and maps (paper 448).
+        coarse_size: side of the coarse frames (paper 112).
+        sigma: standard deviation of each fixation's Gaussian, in full-size pixels.
+        window: gaze frames each side of t in a fixation map (paper 12: 25 frames).
+        farneback: cv2.calcOpticalFlowFarneback parameters (pyr_scale, levels, winsize, iterations, poly_n,
+            poly_sigma, flags); unset ones take the OpenCV tutorial defaults.
+        flow_scale: the batch's flow is pixels / flow_scale (recorded in index.json).
+        compression: HDF5 filter of the image datasets ('lzf', 'gzip' or null).
+        workers: processes (one OpenCV thread each).
+        shard: 'i/n': prepare only episodes i, i+n, i+2n, ... of the sorted list.
+    """
+    if full_size < 8 or coarse_size < 8 or coarse_size > full_size:
+        raise ValueError(
+            f"full_size/coarse_size: expected 8 <= coarse_size <= full_size, got {full_size}/{coarse_size}"
+        )
+    if not sigma > 0:
+        raise ValueError(f"sigma: expected > 0, got {sigma!r}")
+    if window < 0:
+        raise ValueError(f"window: expected >= 0, got {window!r}")
+    if workers < 1:
+        raise ValueError(f"workers: expected >= 1, got {workers!r}")
+    if not flow_scale > 0:
+        raise ValueError(f"flow_scale: expected > 0, got {flow_scale!r}")
+    if compression not in (None, "lzf", "gzip"):
+        raise ValueError(f"compression: expected 'lzf', 'gzip' or null, got {compression!r}")
+    shard_i, shard_n = _parse_shard(shard)
+    params = farneback_params(farneback or {})
+    settings = _settings(full_size, coarse_size, sigma, window, params, compression)
+    options = dict(reader_options or {})
+
+    all_eps = open_episodes(reader, root, **options)  # checks every table before anything is written
+    if episodes:
+        all_eps = [e for e in all_eps if any(fnmatch.fnmatchcase(e.name, p) for p in episodes)]
+        if not all_eps:
+            raise ValueError(f"episodes: no episode of {root} matches {episodes}")
+    names = sorted(e.name for e in all_eps)
+    if len(set(names)) != len(names):
+        raise ValueError(f"{root}: duplicate episode names")
+    split_of = assign_splits(names, splits, {e.name: e.split for e in all_eps})
+    frames_of = {e.name: e.num_frames for e in all_eps}
+
+    cache_dir = Path(cache)
+    mine = names[shard_i::shard_n]
+    todo = [n for n in mine if not _check_done(layout.episode_path(cache_dir, n), settings)]
+    skipped = len(mine) - len(todo)
+    if skipped:
+        print(f"prepare: {skipped} episode(s) already in {cache_dir}, skipped")
+    jobs = [(reader, str(root), options, n, str(layout.episode_path(cache_dir, n)), settings) for n in todo]
+    _run(jobs, min(workers, max(1, len(jobs))), sum(frames_of[n] for n in todo))
+
+    missing = [n for n in names if not layout.episode_path(cache_dir, n).is_file()]
+    if missing:
+        print(
+            f"prepare: shard {shard_i}/{shard_n} done; {len(missing)} episode(s) of other shards still missing, "
+            "index.json is written when the last one is done (or rerun without --shard)"
+        )
+        return None
+    summary = _finish(cache_dir, names, split_of, settings, flow_scale)
+    _print_summary(summary)
+    print(f"prepare: cache ready in {cache_dir} (summary in {cache_dir / layout.SUMMARY})")
+    return summary
