@@ -156,9 +156,6 @@ class GazeDataModule(LightningDataModule):
         """The cache's index.json (read once)."""
         if self._index is None:
             self._index = read_index(self.cache)
-            crop = self.hparams.crop_size or self._index["coarse_size"][0]
-            if not 1 <= crop <= min(self._index["full_size"]):
-                raise ValueError(f"crop_size: expected 1..{min(self._index['full_size'])}, got {crop}")
         return self._index
 
     @property
@@ -180,6 +177,8 @@ class GazeDataModule(LightningDataModule):
     def crop_size(self) -> tuple[int, int]:
         """(h, w) of `{D}_crop` and `target_crop`."""
         c = self.hparams.crop_size or self.index["coarse_size"][0]
+        if not 1 <= c <= min(self.full_size):
+            raise ValueError(f"crop_size: expected 1..{min(self.full_size)} (the full size), got {c}")
         return (c, c)
 
     @property
