@@ -1,0 +1,140 @@
+"""torchmetrics `Metric`s over the saliency functions: the mean per-image score over every counted image.
+
+All share one update signature, so a `MetricCollection` can be called with keyword arguments:
+`update(preds, target, fixations=None, valid=None, baseline=None)`, maps (B, H, W), `fixations`
+(B, H, W) bool, `valid` (B,) bool (False: an empty frame, or a frame outside the evaluated subset),
+`baseline` (H, W) or (B, H, W) for the information gain. Each metric uses what it needs. Fixation-based
+metrics (NSS, IG, AUC-Judd) also skip images without a fixated pixel, where they are undefined.
+States are a float64 sum and an image count, both `dist_reduce_fx="sum"`, so they are exact under DDP.
+Their names carry the metric's name, so a MetricCollection never puts two different metrics into one
+compute group. compute() is NaN before any image was counted.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+from torchmetrics import Metric
+
+from gazeattn.metrics import functional as F
+
+__all__ = ["KLDivergence", "CorrelationCoefficient", "NSS", "Similarity", "InformationGain", "AUCJudd"]
+
+
+class _ImageMean(Metric):
+    """Mean over counted images of a per-image score (B,) computed from the update's arguments."""
+
+    is_differentiable = False
+    full_state_update = False
+    name: str
+    needs: tuple[str, ...] = ()
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.add_state(f"{self.name}_sum", torch.tensor(0.0, dtype=torch.float64), dist_reduce_fx="sum")
+        self.add_state(f"{self.name}_count", torch.tensor(0, dtype=torch.long), dist_reduce_fx="sum")
+
+    def score(self, preds: Tensor, target: Tensor, fixations: Tensor, baseline: Tensor) -> Tensor:
+        """Per-image scores (B,)."""
+        raise NotImplementedError
+
+    def update(
+        self,
+        preds: Tensor,
+        target: Tensor,
+        fixations: Tensor | None = None,
+        valid: Tensor | None = None,
+        baseline: Tensor | None = None,
+    ) -> None:
+        """Add the scores of a batch of predicted maps (B, H, W) against its ground truth."""
+        given = {"fixations": fixations, "baseline": baseline}
+        for arg in self.needs:
+            if given[arg] is None:
+                raise ValueError(f"{arg}: {type(self).__name__} needs it, got None")
+        keep = torch.ones(preds.shape[:1], dtype=torch.bool, device=preds.device)
+        if valid is not None:
+            if valid.shape != keep.shape:
+                raise ValueError(f"valid: expected shape {tuple(keep.shape)} (one flag per map), got {tuple(valid.shape)}")
+            keep = keep & valid.to(device=preds.device, dtype=torch.bool)
+        if fixations is not None and "fixations" in self.needs:
+            keep = keep & fixations.flatten(1).any(dim=1)
+        with torch.no_grad():
+            scores = self.score(preds, target, fixations, baseline)
+        scores = scores[keep]
+        setattr(self, f"{self.name}_sum", getattr(self, f"{self.name}_sum") + scores.double().sum())
+        setattr(self, f"{self.name}_count", getattr(self, f"{self.name}_count") + scores.numel())
+
+    def compute(self) -> Tensor:
+        """Mean score over every counted image (scalar float32)."""
+        return (getattr(self, f"{self.name}_sum") / getattr(self, f"{self.name}_count")).float()
+
+
+class KLDivergence(_ImageMean):
+    """Mean KL divergence D(target || preds) per image (lower is better); eps as `functional.kld`."""
+
+    name = "kld"
+    higher_is_better = False
+
+    def __init__(self, eps: float = F.EPS, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.eps = eps
+
+    def score(self, preds, target, fixations, baseline):
+        return F.kld(preds, target, self.eps)
+
+
+class CorrelationCoefficient(_ImageMean):
+    """Mean Pearson correlation coefficient between predicted and ground-truth maps."""
+
+    name = "cc"
+    higher_is_better = True
+
+    def score(self, preds, target, fixations, baseline):
+        return F.cc(preds, target)
+
+
+class NSS(_ImageMean):
+    """Mean normalised scanpath saliency of the predictions at the fixated pixels."""
+
+    name = "nss"
+    higher_is_better = True
+    needs = ("fixations",)
+
+    def score(self, preds, target, fixations, baseline):
+        return F.nss(preds, fixations)
+
+
+class Similarity(_ImageMean):
+    """Mean similarity (histogram intersection) between predicted and ground-truth maps."""
+
+    name = "sim"
+    higher_is_better = True
+
+    def score(self, preds, target, fixations, baseline):
+        return F.sim(preds, target)
+
+
+class InformationGain(_ImageMean):
+    """Mean information gain (bits per fixation) of the predictions over a baseline map (the mean map)."""
+
+    name = "ig"
+    higher_is_better = True
+    needs = ("fixations", "baseline")
+
+    def __init__(self, eps: float = F.EPS, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.eps = eps
+
+    def score(self, preds, target, fixations, baseline):
+        return F.information_gain(preds, fixations, baseline.to(preds.device), self.eps)
+
+
+class AUCJudd(_ImageMean):
+    """Mean AUC-Judd of the predictions against the fixated pixels."""
+
+    name = "auc_judd"
+    higher_is_better = True
+    needs = ("fixations",)
+
+    def score(self, preds, target, fixations, baseline):
+        return F.auc_judd(preds, fixations)
