@@ -1,0 +1,40 @@
+# Raw agent: CIL on raw frames (Codevilla et al. 2018).
+# Demo size (CPU, minutes): width 1/8, batch 64, 300 steps, test-set validation every 50 steps.
+# gazeattn fit --config <this> --seed_everything 1   (the paper averages three seeds); then
+# gazeattn test --config <this> --ckpt_path <log dir>/checkpoints/last.ckpt  -> table2_row.csv in the log dir
+seed_everything: 1
+trainer:
+  max_steps: 300
+  val_check_interval: 50
+  check_val_every_n_epoch: null
+  num_sanity_val_steps: 0
+  log_every_n_steps: 10
+  logger:
+    class_path: lightning.pytorch.loggers.TensorBoardLogger
+    init_args:
+      save_dir: lightning_logs
+      name: agents/raw
+  callbacks:
+    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
+      init_args:
+        every_n_train_steps: 50
+        save_last: true
+        save_top_k: 1
+model:
+  class_path: gazeattn.tasks.agent.AgentTask
+  init_args:
+    agent: raw
+    lr: 2.0e-4
+    model:
+      class_path: gazeattn.models.cil.CIL
+      init_args:
+        width: 0.125
+data:
+  class_path: gazeattn.data.driving_datamodule.DrivingDataModule
+  init_args:
+    root: data/demo/corl2017
+    input: raw
+    batch_size: 64
+    num_workers: 2
+    speed_factor: 25.0
+    augment: false

@@ -1,0 +1,219 @@
+"""DrivingDataModule: CoRL2017 frames for the agents, raw or masked with the precomputed attention maps.
+
+`input` picks what the agent sees (the paper's five agents): `raw`; `hard` (I * F), `soft`
+(lam * I + (1 - lam) * I * F), `baseline` (I * G, G the gaze training set's mean fixation map), all by
+`gazeattn.masks`; `dual` gives both `image` (raw) and `image_masked` (hard). The attention sidecars
+(docs/attention.md) are read lazily like the frames. Batches follow docs/design.md (driving batch);
+images travel from the workers as uint8 and become floats in [0, 1] after the transfer to the device.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Literal
+
+import cv2
+import numpy as np
+import torch
+from lightning.pytorch import LightningDataModule
+from torch.utils.data import DataLoader, Dataset
+
+from gazeattn import masks
+from gazeattn.data.cil_hdf5 import CILFrames, CILIndex, H5Handles, index_split, open_h5
+from gazeattn.errors import DataError
+
+Input = Literal["raw", "hard", "soft", "baseline", "dual"]
+MAP_SHAPE = (88, 200)
+MEAN_MAP_FILE = "mean_map.h5"
+
+
+def sidecar_path(attention_root: str | os.PathLike, split: str, source: Path) -> Path:
+    """The attention sidecar of a source file: `<attention_root>/<split>/<source name>`."""
+    return Path(attention_root) / split / source.name
+
+
+def read_mean_map(attention_root: str | os.PathLike) -> np.ndarray:
+    """The baseline map G (88, 200) float32 stored beside the sidecars (`mean_map.h5`, dataset `mean_map`)."""
+    path = Path(attention_root) / MEAN_MAP_FILE
+    if not path.is_file():
+        raise DataError(path, "mean fixation map missing (written by `gazeattn predict` with the attention writer)")
+    with open_h5(path) as f:
+        if "mean_map" not in f or f["mean_map"].shape != MAP_SHAPE:
+            got = f["mean_map"].shape if "mean_map" in f else "no 'mean_map' dataset"
+            raise DataError(path, f"'mean_map' must be float (88, 200), got {got}")
+        return np.asarray(f["mean_map"][()], dtype=np.float32)
+
+
+class AttentionMaps:
+    """Lazy reads of the attention sidecars of an index: `get(i)` -> (88, 200) uint8 or float16."""
+
+    def __init__(self, index: CILIndex, attention_root: str | os.PathLike, split: str) -> None:
+        self.index = index
+        self.paths = [sidecar_path(attention_root, split, p) for p in index.files]
+        missing = [p for p in self.paths if not p.is_file()]
+        if missing:
+            raise DataError(
+                missing[0], f"attention maps missing for {len(missing)} of {len(self.paths)} files "
+                "(run `gazeattn predict --config configs/agents/attention.yaml`)"
+            )
+        for path, rows in zip(self.paths, index.rows, strict=True):
+            with open_h5(path) as f:
+                shape = f["attention"].shape if "attention" in f else None
+            if shape != (rows, *MAP_SHAPE):
+                raise DataError(path, f"'attention' must be ({rows}, 88, 200), got {shape or 'no such dataset'}")
+        self.handles = H5Handles()
+
+    def get(self, i: int) -> np.ndarray:
+        """Attention map of index row i, (88, 200)."""
+        path = self.paths[self.index.file[i]]
+        try:
+            return self.handles.get(path)["attention"][int(self.index.row[i])]
+        except OSError as err:
+            raise DataError(path, f"'attention' row {int(self.index.row[i])} unreadable ({err})") from None
+
+
+class Photometric:
+    """CIL-style photometric augmentation of an (H, W, 3) uint8 frame: brightness, contrast, blur, noise."""
+
+    def __init__(self, p: float = 0.5, brightness: float = 0.2, contrast: float = 0.3, blur: float = 1.5,
+                 noise: float = 0.03) -> None:
+        self.p, self.brightness, self.contrast, self.blur, self.noise = p, brightness, contrast, blur, noise
+        self._rng: np.random.Generator | None = None
+        self._pid = -1
+
+    def rng(self) -> np.random.Generator:
+        """A generator per process, seeded from torch's (per-worker) seed, so runs repeat with the same seed."""
+        if self._pid != os.getpid():
+            self._rng, self._pid = np.random.default_rng(torch.initial_seed()), os.getpid()
+        return self._rng
+
+    def __call__(self, rgb: np.ndarray) -> np.ndarray:
+        """Augmented copy of an (H, W, 3) uint8 frame."""
+        rng = self.rng()
+        img = rgb.astype(np.float32) / 255.0
+        if rng.random() < self.p:
+            img = img + rng.uniform(-self.brightness, self.brightness)
+        if rng.random() < self.p:
+            img = (img - img.mean()) * rng.uniform(1 - self.contrast, 1 + self.contrast) + img.mean()
+        if rng.random() < self.p:
+            img = cv2.GaussianBlur(img, (0, 0), rng.uniform(0.1, self.blur))
+        if rng.random() < self.p:
+            img = img + rng.normal(0.0, self.noise, img.shape).astype(np.float32)
+        return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
+
+
+def _chw(image: np.ndarray) -> torch.Tensor:
+    return torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1)))
+
+
+class DrivingDataset(Dataset):
+    """Driving samples of the valid rows of an index: {image (3, 88, 200) uint8, speed (1,), command, target (4,)}."""
+
+    def __init__(self, index: CILIndex, input: Input = "raw", lam: float = 0.5,
+                 attention: AttentionMaps | None = None, mean_map: np.ndarray | None = None,
+                 augment: Photometric | None = None) -> None:
+        if input in ("hard", "soft", "dual") and attention is None:
+            raise ValueError(f"input: {input!r} needs attention maps")
+        if input == "baseline" and mean_map is None:
+            raise ValueError("input: 'baseline' needs the mean fixation map")
+        self.index, self.input, self.lam = index, input, lam
+        self.frames, self.attention, self.mean_map, self.augment = CILFrames(index), attention, mean_map, augment
+        self.items = np.flatnonzero(index.valid)
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, k: int) -> dict[str, torch.Tensor]:
+        i = int(self.items[k])
+        rgb = self.frames.rgb(i)
+        if self.augment is not None:
+            rgb = self.augment(rgb)
+        sample = {
+            "speed": torch.tensor([self.index.speed[i]], dtype=torch.float32),
+            "command": torch.tensor(self.index.command[i], dtype=torch.long),
+            "target": torch.from_numpy(self.index.target[i].copy()),
+        }
+        if self.input == "raw":
+            sample["image"] = _chw(rgb)
+        elif self.input == "baseline":
+            sample["image"] = _chw(masks.baseline(rgb, self.mean_map))
+        else:
+            attention = self.attention.get(i)
+            if self.input == "soft":
+                sample["image"] = _chw(masks.soft(rgb, attention, self.lam))
+            elif self.input == "hard":
+                sample["image"] = _chw(masks.hard(rgb, attention))
+            else:
+                sample["image"], sample["image_masked"] = _chw(rgb), _chw(masks.hard(rgb, attention))
+        return sample
+
+
+class DrivingDataModule(LightningDataModule):
+    """CoRL2017 driving data for the agents; validation is the test split (the paper evaluates on it)."""
+
+    def __init__(
+        self,
+        root: str,
+        input: Input = "raw",
+        lam: float = 0.5,
+        attention_root: str | None = None,
+        train_split: str = "SeqTrain",
+        val_split: str = "SeqVal",
+        test_split: str = "SeqVal",
+        batch_size: int = 120,
+        num_workers: int = 2,
+        speed_factor: float = 25.0,
+        augment: bool = False,
+    ) -> None:
+        """root: the folder holding the splits; attention_root: the sidecars (default `<root>/attention`)."""
+        super().__init__()
+        if input not in ("raw", "hard", "soft", "baseline", "dual"):
+            raise ValueError(f"input: expected raw, hard, soft, baseline or dual, got {input!r}")
+        if not 0.0 <= lam <= 1.0:
+            raise ValueError(f"lam: the soft mask's brightness factor must be in [0, 1], got {lam}")
+        if batch_size < 1 or num_workers < 0:
+            raise ValueError(f"batch_size >= 1 and num_workers >= 0 expected, got {batch_size}, {num_workers}")
+        self.save_hyperparameters()
+        self.root = Path(root)
+        self.attention_root = Path(attention_root) if attention_root else self.root / "attention"
+        self.datasets: dict[str, DrivingDataset] = {}
+
+    def dataset(self, split: str, train: bool = False) -> DrivingDataset:
+        """The dataset of one split folder with this module's input, masks and (for training) augmentation."""
+        hp = self.hparams
+        index = index_split(self.root / split, speed_factor=hp.speed_factor)
+        attention = AttentionMaps(index, self.attention_root, split) if hp.input in ("hard", "soft", "dual") else None
+        mean_map = read_mean_map(self.attention_root) if hp.input == "baseline" else None
+        augment = Photometric() if train and hp.augment else None
+        return DrivingDataset(index, hp.input, hp.lam, attention, mean_map, augment)
+
+    def setup(self, stage: str) -> None:
+        """Index the splits the stage needs (fit: train and val; validate: val; test: test)."""
+        hp = self.hparams
+        wanted = {"fit": [("train", hp.train_split, True), ("val", hp.val_split, False)],
+                  "validate": [("val", hp.val_split, False)], "test": [("test", hp.test_split, False)]}
+        for name, split, train in wanted.get(stage, []):
+            if name not in self.datasets:
+                self.datasets[name] = self.dataset(split, train)
+
+    def _loader(self, name: str, shuffle: bool) -> DataLoader:
+        workers = self.hparams.num_workers
+        return DataLoader(self.datasets[name], batch_size=self.hparams.batch_size, shuffle=shuffle,
+                          num_workers=workers, persistent_workers=workers > 0, pin_memory=False)
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("train", shuffle=True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader("val", shuffle=False)
+
+    def test_dataloader(self) -> DataLoader:
+        return self._loader("test", shuffle=False)
+
+    def on_after_batch_transfer(self, batch: dict, dataloader_idx: int) -> dict:
+        """uint8 images (B, 3, 88, 200) -> float32 in [0, 1], on the device."""
+        for key in ("image", "image_masked"):
+            if key in batch and batch[key].dtype == torch.uint8:
+                batch[key] = batch[key].float().div_(255.0)
+        return batch

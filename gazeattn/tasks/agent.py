@@ -1,0 +1,122 @@
+"""AgentTask: trains a CIL or dual-branch agent on driving batches; validation on the test split every N steps.
+
+Loss: the task-weighted MSE of the command's head (`gazeattn.metrics.control`), Adam (lr 2e-4 as the
+paper), an optional step decay. Validation and test log the task-weighted MSE and MAE and the per-task
+errors against the global step (tensorboard, and `val_curve.csv` in the log folder: the paper's Figure 7).
+`gazeattn test` writes the run's Table II row (`table2_row.csv` / `.md`) into its log folder.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+from lightning.pytorch import LightningModule
+from torch import Tensor, nn
+
+from gazeattn.metrics.control import CODEVILLA_WEIGHTS, TaskWeightedMAE, TaskWeightedMSE, task_weighted_mse
+from gazeattn.reports.table2 import write_row
+
+CURVE_FILE = "val_curve.csv"
+
+
+class AgentTask(LightningModule):
+    """A driving agent (`model`: CIL or DualBranchCIL) trained by imitation on (B, 4) control targets."""
+
+    def __init__(
+        self,
+        model: nn.Module,
+        agent: str = "raw",
+        lr: float = 2e-4,
+        lr_step: int | None = None,
+        lr_gamma: float = 0.5,
+        weights: Sequence[float] = CODEVILLA_WEIGHTS,
+    ) -> None:
+        """agent: the name of the run's Table II row; lr_step: halve (lr_gamma) the lr every lr_step steps."""
+        super().__init__()
+        if lr <= 0 or (lr_step is not None and lr_step < 1):
+            raise ValueError(f"lr must be > 0 and lr_step >= 1 or null, got lr={lr}, lr_step={lr_step}")
+        self.save_hyperparameters(ignore=["model"])
+        self.model = model
+        self.weights = tuple(float(w) for w in weights)
+        self.metrics = nn.ModuleDict(
+            {f"{stage}_{kind}": cls(self.weights) for stage in ("val", "test")
+             for kind, cls in (("mse", TaskWeightedMSE), ("mae", TaskWeightedMAE))}
+        )
+        self.seed: int | None = None
+        self.trained_steps: int | None = None  # global step of the loaded checkpoint (test after fit)
+
+    def forward(self, batch: dict[str, Tensor]) -> Tensor:
+        """Controls (B, 4) of a driving batch."""
+        return self.model(batch)
+
+    def setup(self, stage: str) -> None:
+        if stage == "fit" or self.seed is None:
+            seed = os.environ.get("PL_GLOBAL_SEED")
+            self.seed = int(seed) if seed is not None else None
+
+    def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
+        loss = task_weighted_mse(self(batch), batch["target"], self.weights)
+        self.log("train/loss", loss, prog_bar=True, batch_size=len(batch["target"]))
+        return loss
+
+    def _eval_step(self, stage: str, batch: dict[str, Tensor]) -> None:
+        preds = self(batch)
+        self.metrics[f"{stage}_mse"].update(preds, batch["target"])
+        self.metrics[f"{stage}_mae"].update(preds, batch["target"])
+
+    def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
+        self._eval_step("val", batch)
+
+    def test_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
+        self._eval_step("test", batch)
+
+    def _results(self, stage: str) -> dict[str, float]:
+        """{mse, mae, mse_<task>, mae_<task>} of the stage's metrics (synced over ranks), then reset."""
+        out: dict[str, float] = {}
+        for kind in ("mse", "mae"):
+            metric = self.metrics[f"{stage}_{kind}"]
+            out[kind] = float(metric.compute())
+            out.update({f"{kind}_{task}": float(v) for task, v in metric.compute_per_task().items()})
+            metric.reset()
+        return out
+
+    def on_validation_epoch_end(self) -> None:
+        results = self._results("val")
+        self.log_dict({f"val/{k}": v for k, v in results.items() if k != "mae"})
+        self.log("val/mae", results["mae"], prog_bar=True)
+        if not self.trainer.sanity_checking and self.trainer.is_global_zero and self.trainer.log_dir:
+            path = Path(self.trainer.log_dir) / CURVE_FILE
+            path.parent.mkdir(parents=True, exist_ok=True)
+            new = not path.exists()
+            with open(path, "a", newline="") as f:
+                writer = csv.DictWriter(f, fieldnames=["step", *results])
+                if new:
+                    writer.writeheader()
+                writer.writerow({"step": self.global_step, **results})
+
+    def on_test_epoch_end(self) -> None:
+        results = self._results("test")
+        self.log_dict({f"test/{k}": v for k, v in results.items()})
+        if self.trainer.is_global_zero and self.trainer.log_dir:
+            step = self.trained_steps if self.trained_steps is not None else self.global_step
+            row = {"agent": self.hparams.agent, "seed": self.seed, "step": step, **results}
+            write_row(Path(self.trainer.log_dir), row)
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        checkpoint["seed"] = self.seed  # the training seed, for the Table II row of a later `gazeattn test`
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        self.seed = checkpoint.get("seed", self.seed)
+        self.trained_steps = checkpoint.get("global_step")
+
+    def configure_optimizers(self):
+        optimizer = torch.optim.Adam(self.model.parameters(), lr=self.hparams.lr)
+        if self.hparams.lr_step is None:
+            return optimizer
+        decay = torch.optim.lr_scheduler.StepLR(optimizer, self.hparams.lr_step, gamma=self.hparams.lr_gamma)
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": decay, "interval": "step"}}
+

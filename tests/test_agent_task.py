@@ -1,0 +1,122 @@
+"""AgentTask: the loss of the command's head, the lr decay, fit + test through the CLI, Table II rows and table."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+import torch
+from driving_helpers import write_attention, write_cil_root
+from torch import nn
+
+from gazeattn.cli import main
+from gazeattn.errors import DataError
+from gazeattn.metrics.control import CODEVILLA_WEIGHTS
+from gazeattn.reports.table2 import summarise, table2, write_row
+from gazeattn.tasks.agent import AgentTask
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+class Fixed(nn.Module):
+    """Predicts a learnable constant per command (for hand-computable losses)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.table = nn.Parameter(torch.arange(20, dtype=torch.float32).reshape(5, 4) / 10)
+
+    def forward(self, batch):
+        return self.table[batch["command"]]
+
+
+def test_loss_is_the_task_weighted_mse_of_the_command_head():
+    task = AgentTask(Fixed())
+    batch = {"command": torch.tensor([0, 3]), "target": torch.zeros(2, 4)}
+    loss = task.training_step(batch, 0)
+    preds = torch.tensor([[0.0, 0.1, 0.2, 0.3], [1.2, 1.3, 1.4, 1.5]])
+    expected = sum(w * preds[:, k].square().mean() for k, w in enumerate(CODEVILLA_WEIGHTS))
+    torch.testing.assert_close(loss, expected)
+
+
+def test_step_decay_halves_the_lr():
+    task = AgentTask(Fixed(), lr=1e-3, lr_step=2)
+    conf = task.configure_optimizers()
+    opt, sched = conf["optimizer"], conf["lr_scheduler"]["scheduler"]
+    lrs = []
+    for _ in range(5):
+        lrs.append(opt.param_groups[0]["lr"])
+        opt.step()
+        sched.step()
+    assert lrs == pytest.approx([1e-3, 1e-3, 5e-4, 5e-4, 2.5e-4])
+    assert conf["lr_scheduler"]["interval"] == "step"
+    assert isinstance(AgentTask(Fixed()).configure_optimizers(), torch.optim.Adam)
+
+
+def _cli_args(config: str, root: Path, logs: Path) -> list[str]:
+    return [
+        "--config", str(CONFIGS / "demo" / config),
+        "--data.init_args.root", str(root),
+        "--data.init_args.batch_size", "8",
+        "--data.init_args.num_workers", "0",
+        "--model.init_args.model.init_args.width", "0.0625",
+        "--trainer.max_steps", "6",
+        "--trainer.val_check_interval", "3",
+        "--trainer.log_every_n_steps", "1",
+        "--trainer.logger.init_args.save_dir", str(logs),
+        "--trainer.callbacks.init_args.every_n_train_steps", "3",
+        "--trainer.enable_progress_bar", "false",
+        "--trainer.enable_model_summary", "false",
+    ]
+
+
+def _read(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("agent", ["raw", "dual"])
+def test_fit_then_test_writes_curve_and_table2_row(tmp_path, agent):
+    root = write_cil_root(tmp_path / "cil", train_files=2, val_files=1, rows=12)
+    if agent == "dual":
+        write_attention(root, "SeqTrain")
+        write_attention(root, "SeqVal")
+    logs = tmp_path / "logs"
+    args = _cli_args(f"agent_{agent}.yaml", root, logs)
+    assert main(["fit", *args, "--seed_everything", "7"]) == 0
+    run = logs / "agents" / agent / "version_0"
+    curve = _read(run / "val_curve.csv")
+    assert [r["step"] for r in curve] == ["3", "6"]
+    assert all(float(r["mse"]) > 0 and float(r["mae"]) > 0 for r in curve)
+    w = CODEVILLA_WEIGHTS
+    for r in curve:  # the logged total is the weighted sum of the logged per-task errors
+        total = sum(wk * float(r[f"mae_{t}"]) for wk, t in zip(w, ("steer", "throttle", "brake", "speed"), strict=True))
+        assert float(r["mae"]) == pytest.approx(total, rel=1e-5)
+    ckpt = run / "checkpoints" / "last.ckpt"
+    assert torch.load(ckpt, weights_only=True)["global_step"] == 6  # no pickled code in the checkpoint
+
+    assert main(["test", *args, "--ckpt_path", str(ckpt)]) == 0
+    (row,) = _read(logs / "agents" / agent / "version_1" / "table2_row.csv")
+    assert row["agent"] == agent and row["seed"] == "7" and row["step"] == "6"
+    assert float(row["mse"]) == pytest.approx(float(curve[-1]["mse"]), rel=1e-5)  # val = the test split
+
+
+def test_table2_mean_and_std_over_seeds(tmp_path):
+    rows = [("raw", 1, 0.02, 0.04), ("raw", 2, 0.04, 0.02), ("dual", 1, 0.01, 0.01), ("dual", 2, 0.01, 0.03)]
+    for k, (agent, seed, mse, mae) in enumerate(rows):
+        write_row(tmp_path / f"run{k}", {"agent": agent, "seed": seed, "step": 10, "mse": mse, "mae": mae})
+    write_row(tmp_path / "run9", {"agent": "raw", "seed": 2, "step": 10, "mse": 0.04, "mae": 0.02})  # duplicate
+    text = table2([tmp_path], out=tmp_path / "t2.md")
+    table = {r["agent"]: r for r in _read(tmp_path / "t2.csv")}
+    assert list(table) == ["raw", "dual"]  # the paper's order
+    assert int(table["raw"]["seeds"]) == 2
+    assert float(table["raw"]["mse_mean"]) == pytest.approx(0.03)
+    assert float(table["raw"]["mse_std"]) == pytest.approx(0.0141421356, rel=1e-6)  # sample std of (0.02, 0.04)
+    assert float(table["dual"]["mae_mean"]) == pytest.approx(0.02)
+    assert "-33.3%" in text and "-33.3%" in (tmp_path / "t2.md").read_text()  # dual MSE 0.01 vs raw 0.03
+    assert summarise([{"agent": "soft", "seed": 1, **{m: 1.0 for m in ("mse", "mae")}, "step": 1,
+                       **{f"{k}_{t}": 0.0 for k in ("mse", "mae")
+                          for t in ("steer", "throttle", "brake", "speed")}}])[0]["mse_std"] == 0.0
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(DataError, match="no table2_row.csv inside"):
+        table2([tmp_path / "empty"])
