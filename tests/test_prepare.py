@@ -128,8 +128,10 @@ def test_splits_from_patterns():
         "s01_e2": None,
         "s02_e1": None,
     }
-    with pytest.raises(ValueError, match="matches several splits"):
-        assign_splits(names, {"train": ["s01_*"], "val": ["*_e1"]}, {})
+    rest = assign_splits(names, {"train": ["*"], "val": ["s01_e2"], "test": ["s02_*"]}, {})
+    assert rest == {"s01_e1": "train", "s01_e2": "val", "s02_e1": "test"}  # val and test win over train
+    with pytest.raises(ValueError, match="matches both val and test"):
+        assign_splits(names, {"val": ["s01_*"], "test": ["*_e1"]}, {})
     with pytest.raises(ValueError, match="unknown split"):
         assign_splits(names, {"dev": ["*"]}, {})
 

@@ -36,18 +36,22 @@ PROGRESS_EVERY = 16  # frames between progress messages from a worker
 
 def assign_splits(
     names: list[str], patterns: dict[str, list[str]] | None, defaults: dict[str, str | None]
-) -> dict:
-    """Split name (or None) of every episode: the first split whose fnmatch patterns match, else the reader's default."""
-    patterns = patterns or {}
+) -> dict[str, str | None]:
+    """Split (or None) of every episode from fnmatch patterns; test and val win over train (train: ['*'] = the rest).
+
+    Without patterns, each episode keeps its reader's default split (`defaults`).
+    """
+    if not patterns:
+        return {name: defaults.get(name) for name in names}
     unknown = sorted(set(patterns) - set(SPLITS))
     if unknown:
         raise ValueError(f"splits: unknown split(s) {unknown}; known: {list(SPLITS)}")
     out = {}
     for name in names:
         hits = [s for s in SPLITS if any(fnmatch.fnmatchcase(name, p) for p in patterns.get(s, []))]
-        if len(hits) > 1:
-            raise ValueError(f"splits: episode {name!r} matches several splits {hits}")
-        out[name] = hits[0] if hits else (None if patterns else defaults.get(name))
+        if "val" in hits and "test" in hits:
+            raise ValueError(f"splits: episode {name!r} matches both val and test")
+        out[name] = "test" if "test" in hits else "val" if "val" in hits else "train" if hits else None
     return out
 
 
@@ -379,8 +383,8 @@ def prepare(
         reader: 'recording' or 'dreyeve'.
         reader_options: keyword arguments of the reader (dreyeve: sequences: [1, 2, ...]).
         episodes: fnmatch patterns of the episodes to prepare (default: all).
-        splits: {train|val|test: [fnmatch patterns]}; default: the reader's own split (DR(eye)VE 01-37 train).
-            The mean map G is the mean fixation map of the train split.
+        splits: {train|val|test: [fnmatch patterns]}, val and test winning over train; default: the
+            reader's own split (DR(eye)VE 01-37 train). G is the mean fixation map of the train split.
         full_size: side of the full-size square frames and maps (paper 448).
         coarse_size: side of the coarse frames (paper 112).
         sigma: standard deviation of each fixation's Gaussian, in full-size pixels.
