@@ -1,0 +1,170 @@
+"""Everything that moves besides the ego: traffic lights, other vehicles, pedestrians."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gazeattn.synthetic.expert import PEDESTRIAN_GAP, VEHICLE_GAP, corridor_hit, longitudinal, speed_limit
+from gazeattn.synthetic.route import STOP_BEFORE_NODE, Route, plan_route
+from gazeattn.synthetic.town import ROAD_HALF, SIDEWALK, Town, right_of
+
+__all__ = ["LightSchedule", "Traffic", "Pedestrians", "GREEN", "YELLOW", "RED", "red_light_stop"]
+
+GREEN, YELLOW, RED = 0, 1, 2
+GREEN_S, YELLOW_S = 10.0, 2.5
+PERIOD = 2 * (GREEN_S + YELLOW_S)
+
+
+class LightSchedule:
+    """Per-junction cycles: roads along x and along y alternate green, yellow, red; random phase per junction."""
+
+    def __init__(self, town: Town, rng: np.random.Generator):
+        self.town = town
+        self.offset = rng.uniform(0, PERIOD, size=len(town.nodes))
+
+    def states(self, t: float) -> np.ndarray:
+        """(L,) state of every light at time t seconds: GREEN, YELLOW or RED."""
+        phase = (t + self.offset[self.town.light_node] + self.town.light_axis * PERIOD / 2) % PERIOD
+        return np.where(phase < GREEN_S, GREEN, np.where(phase < GREEN_S + YELLOW_S, YELLOW, RED))
+
+
+def red_light_stop(route: Route, s: float, v: float, states: np.ndarray) -> float:
+    """Arc length where a vehicle at s with speed v must stop for the next light, or inf if it may go."""
+    j = route.next_junction(s)
+    if j is None or s > j.s_stop + 0.5:
+        return np.inf
+    state = states[j.light]
+    if state == RED or (state == YELLOW and j.s_stop - s > v * v / (2 * 4.0)):
+        return j.s_stop
+    return np.inf
+
+
+class Traffic:
+    """Other vehicles, each following its own random route on rails with the expert's speed rules."""
+
+    def __init__(self, town: Town, rng: np.random.Generator, count: int, horizon_m: float, avoid: np.ndarray):
+        self.routes: list[Route] = []
+        spawned: list[np.ndarray] = [np.asarray(avoid, dtype=np.float64)]
+        tries = 0
+        while len(self.routes) < count and tries < 20 * count + 20:
+            tries += 1
+            r = plan_route(town, rng, horizon_m)
+            if min(np.linalg.norm(r.points[0] - p) for p in spawned) < 12.0:
+                continue
+            self.routes.append(r)
+            spawned.append(r.points[0])
+        n = len(self.routes)
+        self.s = np.zeros(n)
+        self.v = rng.uniform(0.0, 6.0, size=n)
+        self.cruise = rng.uniform(6.5, 9.0, size=n)
+        palette = np.array([[200, 30, 30], [30, 60, 160], [230, 230, 230], [20, 20, 25], [150, 150, 155],
+                            [220, 180, 30], [40, 120, 60], [120, 60, 140]], dtype=np.float64)
+        self.colour = palette[rng.integers(len(palette), size=n)]
+
+    def __len__(self) -> int:
+        return len(self.routes)
+
+    def poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (N, 2) and yaws (N,) radians of the vehicles."""
+        if not self.routes:
+            return np.zeros((0, 2)), np.zeros(0)
+        idx = [r.index(s) for r, s in zip(self.routes, self.s, strict=True)]
+        pos = np.stack([r.points[i] for r, i in zip(self.routes, idx, strict=True)])
+        yaw = np.array([r.heading[i] for r, i in zip(self.routes, idx, strict=True)])
+        return pos, yaw
+
+    def step(self, dt: float, states: np.ndarray, ego_pos: np.ndarray, peds: np.ndarray, ego_blocker: int) -> None:
+        """Advance every vehicle by dt: speed rules against lights, the ego, each other and pedestrians.
+
+        ego_blocker: the vehicle the ego waits for (-1 if none); that one ignores the ego, so neither deadlocks.
+        """
+        pos, _ = self.poses()
+        everyone = np.concatenate([ego_pos[None], pos])
+        blocked = np.full(len(self), np.inf)
+        blocker = np.full(len(self), -1)
+        for i, r in enumerate(self.routes):
+            others = np.delete(everyone, i + 1, axis=0)
+            s_hit = corridor_hit(r, self.s[i], others, 1.6, 25.0)
+            if np.isfinite(s_hit):
+                k = int(np.argmin(np.linalg.norm(others - r.point(s_hit), axis=1)))
+                blocked[i], blocker[i] = s_hit, (k if k == 0 else (k if k <= i else k + 1))
+        for i in range(len(self)):
+            j = blocker[i] - 1  # npc index of the blocker (-1: ego or none)
+            if (blocker[i] > 0 and blocker[j] == i + 1 and i < j) or (blocker[i] == 0 and ego_blocker == i):
+                blocked[i] = np.inf  # two vehicles waiting on each other: the lower index goes first
+        for i, r in enumerate(self.routes):
+            stops = {
+                "light": red_light_stop(r, self.s[i], self.v[i], states),
+                "vehicle": blocked[i] - VEHICLE_GAP,
+                "pedestrian": corridor_hit(r, self.s[i], peds, 1.8, 15.0) - PEDESTRIAN_GAP,
+                "end": r.length - 1.0,
+            }
+            v_target, _ = speed_limit(r, self.s[i], stops, self.cruise[i])
+            throttle, brake = longitudinal(v_target, self.v[i])
+            acc = 4.0 * throttle - 8.0 * brake - 0.04 * self.v[i]
+            v_new = max(0.0, self.v[i] + acc * dt)
+            self.s[i] = min(self.s[i] + 0.5 * (self.v[i] + v_new) * dt, r.length)
+            self.v[i] = v_new
+
+
+class Pedestrians:
+    """People walking along sidewalks; some cross the road mid-block when no vehicle is close."""
+
+    def __init__(self, town: Town, rng: np.random.Generator, count: int, cross_rate: float = 0.01):
+        self.town = town
+        self.rng = rng
+        self.cross_rate = cross_rate  # crossings started per pedestrian per second
+        n = count
+        self.edge = rng.integers(len(town.edges), size=n)
+        a = town.nodes[[town.edges[e][0] for e in self.edge]]
+        c = town.nodes[[town.edges[e][1] for e in self.edge]]
+        self.length = np.linalg.norm(c - a, axis=1)
+        self.start = a
+        self.u = (c - a) / self.length[:, None]
+        self.t = rng.uniform(ROAD_HALF + 1.0, self.length - ROAD_HALF - 1.0)
+        self.side = rng.choice([-1.0, 1.0], size=n)
+        self.lat = self.side * (ROAD_HALF + SIDEWALK * rng.uniform(0.3, 0.7, size=n))
+        self.dir = rng.choice([-1.0, 1.0], size=n)
+        self.speed = rng.uniform(0.9, 1.6, size=n)
+        self.crossing = np.zeros(n, dtype=bool)
+        clothes = np.array([[200, 40, 40], [40, 40, 160], [230, 200, 60], [30, 30, 30], [240, 240, 240],
+                            [60, 140, 70], [160, 90, 40], [150, 60, 150]], dtype=np.float64)
+        self.colour = clothes[rng.integers(len(clothes), size=n)]
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def positions(self) -> np.ndarray:
+        """(N, 2) world positions."""
+        return self.start + self.u * self.t[:, None] + right_of(self.u) * self.lat[:, None]
+
+    def yaws(self) -> np.ndarray:
+        """(N,) headings in radians (walking direction)."""
+        d = np.where(self.crossing[:, None], right_of(self.u) * -np.sign(self.side)[:, None], self.u * self.dir[:, None])
+        return np.arctan2(d[:, 1], d[:, 0])
+
+    def step(self, dt: float, vehicles: np.ndarray) -> None:
+        """Advance by dt seconds; vehicles (V, 2) positions gate the start of crossings."""
+        if len(self) == 0:
+            return
+        walk = ~self.crossing
+        self.t[walk] += self.dir[walk] * self.speed[walk] * dt
+        lo, hi = ROAD_HALF + 0.8, self.length - ROAD_HALF - 0.8
+        turn = walk & ((self.t < lo) | (self.t > hi))
+        self.dir[turn] *= -1.0
+        self.t = np.clip(self.t, lo, hi)
+        # crossing: move across towards the other sidewalk
+        cross = self.crossing
+        target = -self.side * (ROAD_HALF + SIDEWALK / 2)
+        self.lat[cross] += np.sign(target[cross] - self.lat[cross]) * self.speed[cross] * dt
+        done = cross & (np.abs(self.lat - target) < 0.1 + self.speed * dt)
+        self.lat[done] = target[done]
+        self.side[done] *= -1.0
+        self.crossing[done] = False
+        mid = walk & (self.t > STOP_BEFORE_NODE + 6.0) & (self.t < self.length - STOP_BEFORE_NODE - 6.0)
+        start = mid & (self.rng.random(len(self)) < self.cross_rate * dt)
+        if start.any():
+            pos = self.positions()
+            for k in np.flatnonzero(start):
+                if len(vehicles) == 0 or np.min(np.linalg.norm(vehicles - pos[k], axis=1)) > 22.0:
+                    self.crossing[k] = True

@@ -1,0 +1,138 @@
+"""Routes of random turns on a town's lanes: a dense lane-centre polyline with its junctions and commands."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gazeattn.synthetic.town import LANE, ROAD_HALF, Town, right_of
+from gazeattn.vocab import COMMAND_INDEX
+
+__all__ = ["Junction", "Route", "plan_route", "TURN_IN", "COMMAND_DISTANCE"]
+
+TURN_IN = 7.0  # a turn's curve starts this far before the junction centre and ends as far after it
+COMMAND_DISTANCE = 20.0  # metres before a junction's curve at which the planner gives its command
+STEP = 0.5  # metres between route points
+# a vehicle's centre halts this far before a junction centre: 1 m before the stop line, half a car length back
+STOP_BEFORE_NODE = ROAD_HALF + 0.9 + 1.0 + 2.3
+
+
+@dataclass
+class Junction:
+    """A junction on the route: its command, the arc lengths of its curve and of the red-light stop point."""
+
+    node: int
+    command: int  # COMMAND_INDEX of left, right or straight
+    s_entry: float
+    s_exit: float
+    s_stop: float  # where the vehicle centre halts for a red light
+    light: int  # row in the town's light arrays of the light facing this approach
+
+    @property
+    def s_command(self) -> float:
+        return self.s_entry - COMMAND_DISTANCE
+
+
+@dataclass
+class Route:
+    """Lane-centre points (M, 2) every STEP metres, headings (M,) rad, arc lengths (M,), curvature (M,) 1/m."""
+
+    points: np.ndarray
+    heading: np.ndarray
+    s: np.ndarray
+    curvature: np.ndarray
+    junctions: list[Junction] = field(default_factory=list)
+
+    @property
+    def length(self) -> float:
+        return float(self.s[-1])
+
+    def index(self, s: float) -> int:
+        """Row of the route point at arc length s (clamped)."""
+        return int(np.clip(round(s / STEP), 0, len(self.s) - 1))
+
+    def point(self, s: float) -> np.ndarray:
+        """(2,) lane-centre point at arc length s (clamped to the route)."""
+        return self.points[self.index(s)]
+
+    def command(self, s: float) -> int:
+        """High-level command index at arc length s: the next junction's turn when close, else follow."""
+        for j in self.junctions:
+            if j.s_command <= s <= j.s_exit:
+                return j.command
+            if s < j.s_command:
+                break
+        return COMMAND_INDEX["follow"]
+
+    def next_junction(self, s: float) -> Junction | None:
+        """The first junction whose curve has not yet been left at arc length s."""
+        for j in self.junctions:
+            if s <= j.s_exit:
+                return j
+        return None
+
+
+def _bezier(p0, c, p2, n: int = 24) -> np.ndarray:
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    return (1 - t) ** 2 * p0 + 2 * (1 - t) * t * c + t**2 * p2
+
+
+def _resample(poly: np.ndarray, cum: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points every STEP metres along a polyline with cumulative lengths cum, their headings and arc lengths."""
+    keep = np.r_[True, np.diff(cum) > 1e-9]
+    poly, cum = poly[keep], cum[keep]
+    s = np.arange(0.0, cum[-1] + 1e-9, STEP)
+    pts = np.stack([np.interp(s, cum, poly[:, 0]), np.interp(s, cum, poly[:, 1])], axis=1)
+    d = np.gradient(pts, axis=0)
+    return pts, np.unwrap(np.arctan2(d[:, 1], d[:, 0])), s
+
+
+def plan_route(town: Town, rng: np.random.Generator, length: float, start: tuple[int, int] | None = None,
+               start_offset: float | None = None) -> Route:
+    """A route of about `length` metres of random turns (no U-turns) from a point on edge `start` (from, to)."""
+    if start is None:
+        a, c = town.edges[rng.integers(len(town.edges))]
+        start = (a, c) if rng.random() < 0.5 else (c, a)
+    prev, cur = start
+    span = float(np.linalg.norm(town.nodes[cur] - town.nodes[prev]))
+    if start_offset is None:
+        start_offset = rng.uniform(TURN_IN + 2.0, span - TURN_IN - COMMAND_DISTANCE - 2.0)
+    d0 = (town.nodes[cur] - town.nodes[prev]) / span
+    poly = [town.nodes[prev] + d0 * start_offset + right_of(d0) * LANE]
+    marks = []  # (poly index of entry, poly index of exit, node, command, light row)
+    total = span - start_offset
+    light_row = {int(o): k for k, o in enumerate(town.light_obj)}
+    while total < length + TURN_IN:
+        options = [m for m in town.neighbours[cur] if m != prev] or [prev]
+        nxt = options[rng.integers(len(options))]
+        p = town.nodes[cur]
+        d_in = (p - town.nodes[prev]) / np.linalg.norm(p - town.nodes[prev])
+        d_out = (town.nodes[nxt] - p) / np.linalg.norm(town.nodes[nxt] - p)
+        entry = p - d_in * TURN_IN + right_of(d_in) * LANE
+        exit_ = p + d_out * TURN_IN + right_of(d_out) * LANE
+        cross = d_in[0] * d_out[1] - d_in[1] * d_out[0]
+        i0 = len(poly)
+        if abs(cross) < 0.5:
+            poly += [entry, exit_]
+            command = COMMAND_INDEX["straight"]
+        else:
+            corner = entry + d_in * float(np.dot(exit_ - entry, d_in))
+            poly += list(_bezier(entry, corner, exit_))
+            command = COMMAND_INDEX["right"] if cross > 0 else COMMAND_INDEX["left"]
+        if town.is_junction(cur):
+            marks.append((i0, len(poly) - 1, cur, command, light_row[town.lights[(prev, cur)]]))
+        total += float(np.linalg.norm(town.nodes[nxt] - p))
+        prev, cur = cur, nxt
+    d_last = (town.nodes[cur] - town.nodes[prev]) / np.linalg.norm(town.nodes[cur] - town.nodes[prev])
+    overshoot = total - length
+    poly.append(town.nodes[cur] - d_last * overshoot + right_of(d_last) * LANE)
+    poly_arr = np.asarray(poly, dtype=np.float64)
+    cum = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(poly_arr, axis=0), axis=1))]
+    pts, heading, s = _resample(poly_arr, cum)
+    junctions = [
+        Junction(node=n, command=cmd, s_entry=float(cum[i0]), s_exit=float(cum[i1]),
+                 s_stop=float(cum[i0]) - (STOP_BEFORE_NODE - TURN_IN), light=lr)
+        for i0, i1, n, cmd, lr in marks
+    ]
+    return Route(pts, heading, s, curvature=np.gradient(heading) / STEP, junctions=junctions)

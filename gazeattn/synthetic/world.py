@@ -1,0 +1,147 @@
+"""One episode of the world: the town, its lights, traffic and pedestrians, and the ego under the expert."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gazeattn.synthetic.actors import LightSchedule, Pedestrians, Traffic, red_light_stop
+from gazeattn.synthetic.expert import PEDESTRIAN_GAP, VEHICLE_GAP, Controls, Expert, corridor_hit
+from gazeattn.synthetic.mesh import Faces, box_faces, concat_faces
+from gazeattn.synthetic.route import plan_route
+from gazeattn.synthetic.town import Town
+from gazeattn.vocab import COMMAND_INDEX
+
+__all__ = ["World", "Frame", "NONE_DISTANCE", "SUBSTEP"]
+
+NONE_DISTANCE = 10.0  # metres before the route's end from which the command is 'none'
+SUBSTEP = 0.04  # longest physics step (s)
+STOPPED = 1.0  # m/s under which a held vehicle counts as waiting in traffic
+
+
+@dataclass
+class Frame:
+    """The ego's state and the expert's output at one frame."""
+
+    t: float
+    pos: np.ndarray  # (2,) world x, y
+    yaw: float  # radians
+    speed: float  # m/s
+    acc: np.ndarray  # (2,) world acceleration m/s^2
+    clean: Controls
+    executed: Controls
+    noise: bool
+    command: int  # COMMAND_INDEX
+    reason: str  # what limits the speed: free, light, vehicle, pedestrian, end
+    s: float
+    lateral: float  # metres left of the lane centre
+    in_junction: bool
+
+    @property
+    def traffic(self) -> bool:
+        """True when waiting at a light or in traffic (the paper's 'traffic' label)."""
+        return self.speed < STOPPED and self.reason in ("light", "vehicle", "pedestrian")
+
+
+class World:
+    """An episode: the ego drives a route of `route_length` metres among `vehicles` cars and `pedestrians`."""
+
+    def __init__(self, town: Town, rng: np.random.Generator, route_length: float, vehicles: int, pedestrians: int,
+                 noise_rate: float = 0.0, horizon_s: float = 600.0):
+        self.town = town
+        self.rng = rng
+        self.t = 0.0
+        self.lights = LightSchedule(town, rng)
+        self.route = plan_route(town, rng, route_length)
+        self.ego = Expert(self.route, rng, noise_rate)
+        self.traffic = Traffic(town, rng, vehicles, horizon_s * 10.0, avoid=self.route.points[0])
+        self.peds = Pedestrians(town, rng, pedestrians)
+        self.vehicle_id0 = town.num_objects  # object ids: town objects, then vehicles, then pedestrians
+        self.ped_id0 = town.num_objects + len(self.traffic)
+        self._blocker = -1
+
+    def light_states(self) -> np.ndarray:
+        """(L,) current state of every traffic light."""
+        return self.lights.states(self.t)
+
+    def _stops(self, states: np.ndarray) -> dict[str, float]:
+        ego, route = self.ego, self.route
+        npc, _ = self.traffic.poses()
+        s_vehicle = corridor_hit(route, ego.s, npc, 1.6, 25.0)
+        self._blocker = -1
+        if np.isfinite(s_vehicle):
+            self._blocker = int(np.argmin(np.linalg.norm(npc - route.point(s_vehicle), axis=1)))
+        return {
+            "light": red_light_stop(route, ego.s, ego.v, states),
+            "vehicle": s_vehicle - VEHICLE_GAP,
+            "pedestrian": corridor_hit(route, ego.s, self.peds.positions(), 1.8, 15.0) - PEDESTRIAN_GAP,
+            "end": route.length - 1.0,
+        }
+
+    def command(self, s: float) -> int:
+        """The planner's command at arc length s: the route's, and 'none' close to the destination."""
+        if s >= self.route.length - NONE_DISTANCE:
+            return COMMAND_INDEX["none"]
+        return self.route.command(s)
+
+    def tick(self, dt: float) -> Frame:
+        """The frame at the current time (state and expert controls), then advance the world by dt seconds."""
+        ego = self.ego
+        states = self.light_states()
+        clean, reason = ego.control(self._stops(states))
+        executed, noise = ego.noisy(clean, dt)
+        j = self.route.next_junction(ego.s)
+        frame = Frame(
+            t=self.t, pos=ego.pos.copy(), yaw=ego.yaw, speed=ego.v, acc=ego.acc.copy(), clean=clean,
+            executed=executed, noise=noise, command=self.command(ego.s), reason=reason, s=ego.s,
+            lateral=ego.lateral_error(), in_junction=j is not None and j.s_entry <= ego.s <= j.s_exit,
+        )
+        n = max(1, math.ceil(dt / SUBSTEP - 1e-9))
+        h = dt / n
+        for k in range(n):
+            if k:
+                states = self.light_states()
+                clean, _ = ego.control(self._stops(states))
+                executed, _ = ego.noisy(clean, h)
+            ego.apply(executed, h)
+            npc, _ = self.traffic.poses()
+            self.traffic.step(h, states, ego.pos, self.peds.positions(), self._blocker)
+            self.peds.step(h, np.concatenate([ego.pos[None], npc]))
+            self.t += h
+        return frame
+
+    def dynamic_faces(self) -> Faces:
+        """Faces of the other vehicles and the pedestrians (the ego carries the camera and is not drawn)."""
+        pos, yaw = self.traffic.poses()
+        parts = []
+        if len(pos):
+            ids = self.vehicle_id0 + np.arange(len(pos))
+            deg = np.degrees(yaw)
+            fwd = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
+            z = np.zeros((len(pos), 1))
+            parts += [
+                box_faces(np.c_[pos, z], np.tile([4.0, 1.8, 0.3], (len(pos), 1)), deg, np.full((len(pos), 3), 25.0),
+                          ids),
+                box_faces(np.c_[pos, z + 0.3], np.tile([4.5, 1.9, 0.7], (len(pos), 1)), deg, self.traffic.colour,
+                          ids),
+                box_faces(np.c_[pos - 0.3 * fwd, z + 1.0], np.tile([2.3, 1.7, 0.55], (len(pos), 1)), deg,
+                          np.tile([60.0, 75.0, 90.0], (len(pos), 1)), ids, bottom=True),
+            ]
+        ppos = self.peds.positions()
+        if len(ppos):
+            ids = self.ped_id0 + np.arange(len(ppos))
+            deg = np.degrees(self.peds.yaws())
+            z = np.full((len(ppos), 1), 0.12)
+            n = len(ppos)
+            parts += [
+                box_faces(np.c_[ppos, z], np.tile([0.3, 0.42, 0.85], (n, 1)), deg, np.full((n, 3), 45.0), ids),
+                box_faces(np.c_[ppos, z + 0.85], np.tile([0.32, 0.5, 0.62], (n, 1)), deg, self.peds.colour, ids,
+                          bottom=True),
+                box_faces(np.c_[ppos, z + 1.49], np.tile([0.22, 0.22, 0.26], (n, 1)), deg,
+                          np.tile([225.0, 180.0, 150.0], (n, 1)), ids, bottom=True),
+            ]
+        faces = concat_faces(parts)
+        order = np.argsort(faces.obj, kind="stable")  # each object's parts together, in build order
+        return Faces(faces.verts[order], faces.normals[order], faces.colours[order], faces.obj[order])
