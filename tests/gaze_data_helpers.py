@@ -92,11 +92,11 @@ def blob_map(height: int, width: int, y: float, x: float, sigma: float = 2.0) ->
 
 def write_dreyeve(root: Path, seq: int, n: int = 6, width: int = 40, height: int = 24, unrolled: bool = False,
                   empty: tuple[int, ...] = ()) -> dict:  # fmt: skip
-    """Write a fake DR(eye)VE sequence `<root>/NN/`; map t peaks at (y=12, x=8+2t); frames in `empty` have zero maps."""
+    """Write a fake DR(eye)VE sequence `<root>/NN/`; map t peaks at (y=12, x=8+2t mod (W-16)); frames in `empty` have zero maps."""
     folder = Path(root) / f"{seq:02d}"
     folder.mkdir(parents=True, exist_ok=True)
     frames = moving_frames(n, height, width, seed=seq)
-    peaks = [(12, 8 + 2 * t) for t in range(n)]
+    peaks = [(12, 8 + (2 * t) % max(1, width - 16)) for t in range(n)]
     maps = np.stack([np.zeros((height, width), np.uint8) if t in empty else blob_map(height, width, *peaks[t])
                      for t in range(n)])  # fmt: skip
     if unrolled:
