@@ -1,0 +1,214 @@
+"""Gaze batches for every CoRL2017 driving frame, to predict its attention map (`gazeattn predict`).
+
+For frame t: the clip of frames t-T+1..t of its episode (the episode's first frame repeated before its
+start), from `rgb_hires` when the files have it, else `rgb`; resized to the gaze model's full and coarse
+sizes and with Farneback flow exactly as the gaze cache prepares its episodes (sizes, Farneback parameters,
+flow quantisation and flow_scale are read from the cache's index.json); and the frame's command.
+Only files whose attention sidecar is missing or incomplete are visited, so a killed run resumes.
+Keys (docs/design.md, gaze batch): `{rgb,flow}_coarse` (C, T, Hc, Wc), `{rgb,flow}_last` (C, Hf, Wf),
+`command`; plus `sidecar` and `row`, where the attention writer stores the map.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import h5py
+import numpy as np
+import torch
+from lightning.pytorch import LightningDataModule
+from torch.utils.data import DataLoader, Dataset, DistributedSampler
+
+from gazeattn.data import cache as gaze_cache
+from gazeattn.data.cil_hdf5 import CILFrames, CILIndex, index_split
+from gazeattn.data.driving_datamodule import MAP_SHAPE, sidecar_path
+from gazeattn.flow import dequantise_flow, farneback, quantise_flow, resize_flow
+
+
+@dataclass(frozen=True)
+class Sidecar:
+    """One attention file to write: where, for which source file, with how many rows."""
+
+    path: Path
+    source: Path
+    rows: int
+
+
+def sidecar_complete(path: Path, rows: int) -> bool:
+    """True when `path` is a readable sidecar whose `attention` holds (rows, 88, 200) maps."""
+    if not path.is_file():
+        return False
+    try:
+        with h5py.File(path, "r") as f:
+            return "attention" in f and f["attention"].shape == (rows, *MAP_SHAPE)
+    except OSError:
+        return False
+
+
+def _square(img: np.ndarray, size: int) -> np.ndarray:
+    h, w = img.shape[:2]  # the cache's resize: area when shrinking, bilinear when growing
+    return cv2.resize(img, (size, size), interpolation=cv2.INTER_AREA if size <= min(h, w) else cv2.INTER_LINEAR)
+
+
+class DrivingClips(Dataset):
+    """Gaze-model inputs for every row of the given files of one or more indexed splits."""
+
+    def __init__(self, splits: Sequence[tuple[CILIndex, list[int], list[Sidecar]]], frames: int,
+                 full_size: int, coarse_size: int, flow_scale: float, farneback_params: dict,
+                 flow_quant: float, domains: Sequence[str] = ("rgb", "flow")) -> None:
+        """splits: (index, files of it to visit, their sidecars); the other arguments as the gaze cache."""
+        if frames < 1:
+            raise ValueError(f"frames: the clip length must be >= 1, got {frames}")
+        unknown = sorted(set(domains) - {"rgb", "flow"})
+        if unknown or not domains:
+            raise ValueError(f"domains: expected rgb and/or flow, got {list(domains)}")
+        self.frames, self.full, self.coarse = frames, full_size, coarse_size
+        self.flow_scale, self.params, self.quant, self.domains = flow_scale, farneback_params, flow_quant, tuple(domains)
+        self.readers = [CILFrames(index) for index, _, _ in splits]
+        self.sidecars: list[Sidecar] = []
+        items = []  # (split, global row, sidecar id, row in file)
+        for s, (index, files, sidecars) in enumerate(splits):
+            for f, sidecar in zip(files, sidecars, strict=True):
+                start = index.file_offset(f)
+                rows = np.arange(int(index.rows[f]))
+                items.append(np.stack([np.full_like(rows, s), start + rows,
+                                       np.full_like(rows, len(self.sidecars)), rows], axis=1))
+                self.sidecars.append(sidecar)
+        self.items = np.concatenate(items) if items else np.zeros((0, 4), np.int64)
+        self._memo: OrderedDict = OrderedDict()
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_memo": OrderedDict()}
+
+    def _memoised(self, key: tuple, make) -> dict[str, np.ndarray]:
+        if key in self._memo:
+            self._memo.move_to_end(key)
+            return self._memo[key]
+        value = self._memo[key] = make()
+        while len(self._memo) > 4 * self.frames + 8:
+            self._memo.popitem(last=False)
+        return value
+
+    def _rgb(self, s: int, i: int) -> dict[str, np.ndarray]:
+        """Full and coarse frame (uint8) of global row i of split s (memoised: clips overlap)."""
+
+        def make() -> dict[str, np.ndarray]:
+            full = _square(self.readers[s].hires(i), self.full)
+            return {"rgb_full": full, "rgb_coarse": _square(full, self.coarse)}
+
+        return self._memoised(("rgb", s, i), make)
+
+    def _flow(self, s: int, i: int) -> dict[str, np.ndarray]:
+        """Flow from row i-1 to row i at full and coarse size, in pixels, quantised as the cache stores it."""
+
+        def make() -> dict[str, np.ndarray]:
+            if i == self.readers[s].index.episode_start[i]:
+                flow = np.zeros((self.full, self.full, 2), np.float32)  # no predecessor, as the cache
+            else:
+                flow = farneback(self._rgb(s, i - 1)["rgb_full"], self._rgb(s, i)["rgb_full"], **self.params)
+            coarse = resize_flow(flow, self.coarse, self.coarse)
+            return {"flow_full": dequantise_flow(quantise_flow(flow, self.quant), self.quant),
+                    "flow_coarse": dequantise_flow(quantise_flow(coarse, self.quant), self.quant)}
+
+        return self._memoised(("flow", s, i), make)
+
+    def __getitem__(self, k: int) -> dict[str, torch.Tensor]:
+        s, i, sidecar, row = (int(v) for v in self.items[k])
+        index = self.readers[s].index
+        start = int(index.episode_start[i])
+        rows = [max(start, j) for j in range(i - self.frames + 1, i + 1)]
+        sample = {"command": torch.tensor(int(index.command[i]), dtype=torch.long),
+                  "sidecar": torch.tensor(sidecar, dtype=torch.long), "row": torch.tensor(row, dtype=torch.long)}
+        if "rgb" in self.domains:
+            coarse = np.stack([self._rgb(s, j)["rgb_coarse"] for j in rows])  # (T, Hc, Wc, 3) uint8
+            sample["rgb_coarse"] = torch.from_numpy(coarse).permute(3, 0, 1, 2).float().div_(255.0)
+            last = self._rgb(s, i)["rgb_full"]
+            sample["rgb_last"] = torch.from_numpy(last).permute(2, 0, 1).float().div_(255.0)
+        if "flow" in self.domains:
+            coarse = np.stack([self._flow(s, j)["flow_coarse"] for j in rows]) / np.float32(self.flow_scale)
+            sample["flow_coarse"] = torch.from_numpy(coarse).permute(3, 0, 1, 2).contiguous()
+            last = self._flow(s, i)["flow_full"] / np.float32(self.flow_scale)
+            sample["flow_last"] = torch.from_numpy(last).permute(2, 0, 1).contiguous()
+        return sample
+
+
+class SidecarSampler(DistributedSampler):
+    """Every item of this rank's sidecars, in order: rank r writes sidecars r, r + n, ... (whole files).
+
+    A DistributedSampler, so Lightning keeps it under DDP instead of splitting the items of one file.
+    """
+
+    def __init__(self, dataset: DrivingClips, num_replicas: int = 1, rank: int = 0) -> None:
+        super().__init__(dataset, num_replicas=num_replicas, rank=rank, shuffle=False)
+        mine = dataset.items[:, 2] % num_replicas == rank
+        self.indices = np.flatnonzero(mine).tolist()
+
+    def __iter__(self):
+        return iter(self.indices)
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+
+class DrivingClipsDataModule(LightningDataModule):
+    """Predict-only DataModule: gaze clips of every driving frame whose attention map is not stored yet."""
+
+    def __init__(
+        self,
+        root: str,
+        cache: str,
+        frames: int = 16,
+        splits: list[str] | None = None,
+        attention_root: str | None = None,
+        domains: list[str] | None = None,
+        batch_size: int = 8,
+        num_workers: int = 2,
+    ) -> None:
+        """root: the CIL folder with the splits; cache: the gaze cache the model was trained on (sizes,
+        flow settings, mean map G); frames: the model's clip length; attention_root: default `<root>/attention`."""
+        super().__init__()
+        self.save_hyperparameters()
+        self.root = Path(root)
+        self.attention_root = Path(attention_root) if attention_root else self.root / "attention"
+        self.dataset: DrivingClips | None = None
+        self.mean_map: np.ndarray | None = None
+
+    def setup(self, stage: str) -> None:
+        """Index the splits, list the sidecars still to write, read the gaze cache's settings and mean map."""
+        if stage != "predict" or self.dataset is not None:
+            return
+        hp = self.hparams
+        settings = gaze_cache.read_index(hp.cache)
+        g = gaze_cache.read_mean_map(hp.cache).astype(np.float32)
+        g = cv2.resize(g, MAP_SHAPE[::-1], interpolation=cv2.INTER_AREA)
+        self.mean_map = g / g.sum() if g.sum() > 0 else g
+        todo = []
+        for split in hp.splits or ["SeqTrain", "SeqVal"]:
+            index = index_split(self.root / split)
+            files, sidecars = [], []
+            for f, (source, rows) in enumerate(zip(index.files, index.rows, strict=True)):
+                path = sidecar_path(self.attention_root, split, source)
+                if not sidecar_complete(path, int(rows)):
+                    files.append(f)
+                    sidecars.append(Sidecar(path, source, int(rows)))
+            todo.append((index, files, sidecars))
+        self.dataset = DrivingClips(
+            todo, hp.frames, int(settings["full_size"][0]), int(settings["coarse_size"][0]),
+            float(settings["flow_scale"]), dict(settings["farneback"]),
+            float(settings.get("flow_quant", 64.0)), hp.domains or ["rgb", "flow"])
+
+    def predict_dataloader(self) -> DataLoader:
+        world = self.trainer.world_size if self.trainer is not None else 1
+        rank = self.trainer.global_rank if self.trainer is not None else 0
+        sampler = SidecarSampler(self.dataset, num_replicas=world, rank=rank)
+        workers = self.hparams.num_workers if len(sampler) else 0
+        return DataLoader(self.dataset, batch_size=self.hparams.batch_size, sampler=sampler,
+                          num_workers=workers, persistent_workers=False)
+
