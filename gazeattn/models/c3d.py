@@ -12,6 +12,19 @@ def scaled(channels: int, width: float) -> int:
     return max(1, round(channels * width))
 
 
+def saliency_head(in_channels: int, kernel_size: int = 3) -> nn.Sequential:
+    """A 1-channel conv + ReLU, (B, C, H, W) -> (B, 1, H, W) >= 0, that starts as a uniform map.
+
+    Zero weights and bias 1 at the start: over non-negative, strongly correlated features a randomly
+    initialised 1-channel conv is positive everywhere or nowhere, and in the second case its ReLU never
+    recovers. (The reference starts from Sports-1M C3D weights, which cannot be fetched here.)
+    """
+    conv = nn.Conv2d(in_channels, 1, kernel_size, padding=kernel_size // 2)
+    nn.init.zeros_(conv.weight)
+    nn.init.ones_(conv.bias)
+    return nn.Sequential(conv, nn.ReLU())
+
+
 def _conv3d(cin: int, cout: int) -> nn.Sequential:
     return nn.Sequential(nn.Conv3d(cin, cout, 3, padding=1), nn.ReLU(inplace=True))
 
@@ -61,7 +74,7 @@ class Coarse(nn.Module):
             )
         self.frames = frames
         self.trunk = C3D(in_channels, width)
-        self.head = nn.Sequential(nn.Conv2d(self.trunk.out_channels, 1, 3, padding=1), nn.ReLU())
+        self.head = saliency_head(self.trunk.out_channels)
 
     def features(self, clip: torch.Tensor) -> torch.Tensor:
         """(B, C, T, H, W) -> (B, 512w, H, W): conv4b features, max over the T/4 remaining steps, upsampled."""

@@ -15,7 +15,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from gazeattn.errors import DataError
-from gazeattn.models.c3d import Coarse, scaled
+from gazeattn.models.c3d import Coarse, saliency_head, scaled
 from gazeattn.vocab import COMMANDS, NUM_INTENTIONS
 
 DOMAIN_CHANNELS = {"rgb": 3, "flow": 2}
@@ -31,7 +31,7 @@ def _check_size(batch: Mapping[str, torch.Tensor], key: str, size: int) -> torch
 class Refine(nn.Module):
     """REFINE: (B, C+1, Hf, Wf) upsampled coarse map and last frame -> (B, 1, Hf, Wf) map >= 0.
 
-    Conv 32, 16, 8 (3x3, LeakyReLU 0.001), conv 1 (3x3), ReLU.
+    Conv 32, 16, 8 (3x3, LeakyReLU 0.001), conv 1 (3x3, starting as a uniform map), ReLU.
     """
 
     def __init__(self, in_channels: int, width: float = 1.0):
@@ -41,8 +41,7 @@ class Refine(nn.Module):
         for cout in (scaled(32, width), scaled(16, width), scaled(8, width)):
             layers += [nn.Conv2d(cin, cout, 3, padding=1), nn.LeakyReLU(0.001)]
             cin = cout
-        layers += [nn.Conv2d(cin, 1, 3, padding=1), nn.ReLU()]
-        self.net = nn.Sequential(*layers)
+        self.net = nn.Sequential(*layers, *saliency_head(cin))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, C+1, H, W) -> (B, 1, H, W)."""
@@ -80,7 +79,7 @@ class SaliencyBranch(nn.Module):
             crop_size,
         )
         self.coarse = Coarse(channels, frames, width)
-        self.crop_head = nn.Sequential(nn.Conv2d(self.coarse.trunk.out_channels, 1, 3, padding=1), nn.ReLU())
+        self.crop_head = saliency_head(self.coarse.trunk.out_channels)
         self.refine = Refine(channels + 1, width)
 
     def forward(self, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:

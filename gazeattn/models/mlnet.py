@@ -9,7 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from gazeattn.models.c3d import scaled
+from gazeattn.models.c3d import saliency_head, scaled
 
 
 def vgg_block(cin: int, cout: int, convs: int) -> nn.Sequential:
@@ -45,8 +45,7 @@ class MLNet(nn.Module):
             nn.Dropout2d(dropout),
             nn.Conv2d(c3 + 2 * c4, scaled(64, width), 3, padding=1),
             nn.ReLU(inplace=True),
-            nn.Conv2d(scaled(64, width), 1, 1),
-            nn.ReLU(),
+            saliency_head(scaled(64, width), kernel_size=1),
         )
         self.prior = nn.Parameter(torch.full((1, 1, prior_size, prior_size), math.log(math.e - 1.0)))
 
