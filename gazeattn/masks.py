@@ -1,0 +1,91 @@
+"""Attention masks of driving images (paper Sec. III-A): hard, soft and baseline.
+
+    M_hard = I * F            M_soft = lam * I + (1 - lam) * I * F            M_base = I * G
+
+F is the attention map rescaled to [0, 1] by its maximum (a zero map stays zero), G the mean fixation map,
+rescaled the same way. Images are numpy (H, W, C) with maps (H, W), or torch (C, H, W) / (B, C, H, W)
+with maps (H, W) / (B, H, W) (one (H, W) map also masks a whole batch). uint8 in gives uint8 out (rounded, clipped); a float image keeps its dtype.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+__all__ = ["hard", "soft", "baseline"]
+
+
+def _unit_max(attention, batched: bool, lib):
+    """Attention rescaled to [0, 1] by its maximum (per image when batched); a zero map stays zero."""
+    if batched:
+        peak = attention.reshape(attention.shape[0], -1).max(axis=1) if lib is np else attention.flatten(1).amax(1)
+        peak = peak.reshape(-1, 1, 1)
+    else:
+        peak = attention.max()
+    return attention / lib.where(peak > 0, peak, 1)
+
+
+def _apply(image, attention, lam: float):
+    """lam * I + (1 - lam) * I * F with F the max-rescaled attention, in the image's layout and dtype."""
+    if not (0.0 <= float(lam) <= 1.0):
+        raise ValueError(f"lam: expected a value in [0, 1], got {lam!r}")
+    if isinstance(image, torch.Tensor):
+        return _apply_torch(image, attention, float(lam))
+    if isinstance(image, np.ndarray):
+        return _apply_numpy(image, attention, float(lam))
+    raise ValueError(f"image: expected a numpy array (H, W, C) or a torch tensor (C, H, W) / (B, C, H, W), got {type(image).__name__}")
+
+
+def _apply_numpy(image: np.ndarray, attention, lam: float) -> np.ndarray:
+    if image.ndim != 3:
+        raise ValueError(f"image: expected a numpy array of shape (H, W, C), got {image.shape}")
+    att = np.asarray(attention)
+    if att.shape != image.shape[:2]:
+        raise ValueError(f"attention: expected shape {image.shape[:2]} to match the image (H, W), got {att.shape}")
+    _check_dtype(image.dtype, np.uint8, np.issubdtype(image.dtype, np.floating))
+    work = np.float32 if image.dtype in (np.uint8, np.float16, np.float32) else image.dtype
+    f = _unit_max(att.astype(work), False, np)
+    gain = (lam + (1.0 - lam) * f)[..., None].astype(work)
+    out = image.astype(work) * gain
+    if image.dtype == np.uint8:
+        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+    return out.astype(image.dtype)
+
+
+def _apply_torch(image: torch.Tensor, attention, lam: float) -> torch.Tensor:
+    if image.ndim not in (3, 4):
+        raise ValueError(f"image: expected a tensor of shape (C, H, W) or (B, C, H, W), got {tuple(image.shape)}")
+    att = torch.as_tensor(attention, device=image.device)
+    size = tuple(image.shape[-2:])
+    allowed = [size, (image.shape[0], *size)] if image.ndim == 4 else [size]
+    if tuple(att.shape) not in allowed:
+        want = " or ".join(str(a) for a in allowed)
+        raise ValueError(f"attention: expected shape {want} to match the image, got {tuple(att.shape)}")
+    _check_dtype(image.dtype, torch.uint8, image.is_floating_point())
+    work = image.dtype if image.is_floating_point() and image.dtype != torch.float16 else torch.float32
+    f = _unit_max(att.to(work), att.ndim == 3, torch)
+    gain = (lam + (1.0 - lam) * f).unsqueeze(-3)
+    out = image.to(work) * gain
+    if image.dtype == torch.uint8:
+        return out.round_().clamp_(0, 255).to(torch.uint8)
+    return out.to(image.dtype)
+
+
+def _check_dtype(dtype, uint8, floating: bool) -> None:
+    if dtype != uint8 and not floating:
+        raise ValueError(f"image: expected a uint8 or floating dtype, got {dtype}")
+
+
+def hard(image, attention):
+    """M_hard = I * F: the image with everything the attention map (H, W) does not cover blacked out."""
+    return _apply(image, attention, 0.0)
+
+
+def soft(image, attention, lam: float):
+    """M_soft = lam * I + (1 - lam) * I * F: the image darkened by the factor lam where attention is low."""
+    return _apply(image, attention, lam)
+
+
+def baseline(image, mean_map):
+    """M_base = I * G: the image masked by the data set's mean fixation map G (H, W)."""
+    return _apply(image, mean_map, 0.0)
