@@ -9,8 +9,6 @@ from gazeattn.data.gaze_datamodule import GazeClips, GazeDataModule
 from gazeattn.data.prepare import prepare
 from gazeattn.flow import FLOW_QUANT
 
-pytest.importorskip("gazeattn.fixations")
-
 T = 3
 KEYS = {
     "rgb_coarse", "rgb_crop", "rgb_last", "flow_coarse", "flow_crop", "flow_last",

@@ -154,7 +154,6 @@ def test_bad_arguments(tmp_path, dreyeve_root):
 
 @pytest.fixture
 def recording_root(tmp_path):
-    pytest.importorskip("gazeattn.fixations")
     cmds = ["follow", "left", "right", "straight", "none", "follow", "left", "follow"]
     labels = ["driving"] * 5 + ["traffic"] * 3
     write_recording(tmp_path / "rec", "s01_e1", n=8, commands=cmds, labels=labels, nan_rows=(3,))
@@ -167,7 +166,7 @@ def test_recording_cache_summary_and_maps(tmp_path, recording_root):
     cache = tmp_path / "cache"
     splits = {"train": ["s01_*"], "test": ["s02_*"]}
     s = prepare(root=str(recording_root), cache=str(cache), splits=splits, window=2, **SIZES)
-    assert s["frames"] == 24 and s["lost_gaze_frames"] == 1 and s["empty_frames"] >= 1
+    assert s["frames"] == 24 and s["lost_gaze_frames"] == 1 and s["empty_frames"] == 1
     assert s["traffic_frames"] == 3 and s["traffic_pct"] == pytest.approx(12.5)
     assert s["frames_per_command"] == {"follow": 19, "left": 2, "right": 1, "straight": 1, "none": 1}
     d = _h5(cache, "s01_e1")
@@ -184,6 +183,26 @@ def test_recording_cache_summary_and_maps(tmp_path, recording_root):
     # the map peaks near the fixations of its window
     y, x = np.unravel_index(np.argmax(d["target"][0]), (32, 32))
     assert abs(y - 16) <= 2 and 8 <= x <= 14
+
+
+def test_sigma_is_in_full_size_pixels_and_out_of_view_gaze_is_empty(tmp_path):
+    n = 6
+    uv = np.tile([24.0, 16.0], (n, 1))  # the centre of the 48x32 image
+    uv[2:4] = [60.0, 16.0]  # looking outside the field of view
+    write_recording(tmp_path / "rec", "e1", n=n, uv=uv, nan_rows=(5,))
+    s = prepare(
+        root=str(tmp_path / "rec"), cache=str(tmp_path / "c"), splits={"train": ["*"]}, window=0, **SIZES
+    )
+    d = _h5(tmp_path / "c", "e1")
+    np.testing.assert_array_equal(d["empty"], [0, 0, 1, 1, 0, 1])
+    assert (s["empty_frames"], s["lost_gaze_frames"]) == (3, 1)
+    # one point at (16, 16) of the 32x32 map: sigma 2 px along x; the 48x32 image squeezed to 32x32 makes it 3 along y
+    m = d["target"][0].astype(np.float64)
+    yy, xx = np.mgrid[0:32, 0:32] + 0.5
+    mx, my = (m * xx).sum(), (m * yy).sum()
+    assert (mx, my) == (pytest.approx(16.0, abs=0.05), pytest.approx(16.0, abs=0.05))
+    assert np.sqrt((m * (xx - mx) ** 2).sum()) == pytest.approx(2.0, rel=0.05)
+    assert np.sqrt((m * (yy - my) ** 2).sum()) == pytest.approx(3.0, rel=0.05)
 
 
 def test_bad_input_exits_2_with_one_line_and_no_cache(tmp_path, recording_root, capsys):

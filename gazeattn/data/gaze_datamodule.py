@@ -13,6 +13,7 @@ from lightning.pytorch import LightningDataModule
 from torch.utils.data import DataLoader, Dataset
 
 from gazeattn.data.cache import EpisodeFile, read_index, read_mean_map
+from gazeattn.fixations import fixation_points
 from gazeattn.vocab import COMMAND_INDEX
 
 __all__ = ["GazeClips", "GazeDataModule", "select_episodes"]
@@ -88,7 +89,7 @@ class GazeClips(Dataset):
         target = f.h5["target"][t]
         out["target"] = target
         out["target_crop"] = target[y : y + h, x : x + w]
-        out["fixations"] = _fixations(f.h5["fixation_uv"][t], f.h5["fixation_valid"][t], *self.full)
+        out["fixations"] = fixation_points(f.h5["fixation_uv"][t], f.h5["fixation_valid"][t], *self.full)
         command = int(f.h5["command"][t])
         if flip:  # mirror every map; flow x changes sign; a left turn becomes a right turn
             out = {key: v[..., ::-1].copy() for key, v in out.items()}
@@ -100,12 +101,6 @@ class GazeClips(Dataset):
         batch["command"] = torch.tensor(command, dtype=torch.long)
         batch["driving"] = torch.tensor(bool(f.h5["driving"][t]))
         return batch
-
-
-def _fixations(uv: np.ndarray, valid: np.ndarray, height: int, width: int) -> np.ndarray:
-    from gazeattn.fixations import fixation_points
-
-    return np.asarray(fixation_points(uv, valid, height, width), bool)
 
 
 class GazeDataModule(LightningDataModule):

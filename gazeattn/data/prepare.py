@@ -20,6 +20,7 @@ import h5py
 import numpy as np
 from tqdm import tqdm
 
+from gazeattn import fixations
 from gazeattn.data import cache as layout
 from gazeattn.data.episodes import Episode, open_episodes
 from gazeattn.errors import DataError, GazeattnError
@@ -78,18 +79,18 @@ def _resize(img: np.ndarray, size: int) -> np.ndarray:
 
 def _gaze_chunks(ep: Episode, full: int, sigma: float, window: int):
     """Yield (maps (n, F, F) sum 1 or 0, empty (n,), uv (n, 2w+1, 2) at full size, valid (n, 2w+1)) by chunks."""
-    from gazeattn import fixations
-
     g, n = ep.gaze, ep.num_frames
     lost = ~np.isfinite(g.gaze_world).all(axis=1)
-    # sigma is given at the full size; the maps are drawn at the native size's pixel scale first
     scale = np.array([full / ep.width, full / ep.height])
+    # Gaussians are isotropic in the camera image (fixations takes sigma there); sigma is given in full-size
+    # pixels along the width, so a non-square image squeezed to the square full size stretches them by W/H
+    native_sigma = sigma * ep.width / full
     for a in range(0, n, CHUNK):
         b = min(n, a + CHUNK)
         lo, hi = max(0, a - window), min(n, b + window)  # the window's context, so chunks join seamlessly
         gw, pose = g.gaze_world[lo:hi], g.cam_to_world[lo:hi]
         maps, empty = fixations.episode_fixation_maps(
-            gw, pose, g.K, ep.width, ep.height, sigma, window=window, out_size=(full, full)
+            gw, pose, g.K, ep.width, ep.height, native_sigma, window=window, out_size=(full, full)
         )
         uv, valid = fixations.episode_gaze_uv(gw, pose, g.K, ep.width, ep.height, window=window)
         sl = slice(a - lo, b - lo)
@@ -387,7 +388,7 @@ def prepare(
             reader's own split (DR(eye)VE 01-37 train). G is the mean fixation map of the train split.
         full_size: side of the full-size square frames and maps (paper 448).
         coarse_size: side of the coarse frames (paper 112).
-        sigma: standard deviation of each fixation's Gaussian, in full-size pixels.
+        sigma: standard deviation of each fixation's Gaussian, in full-size pixels along the width.
         window: gaze frames each side of t in a fixation map (paper 12: 25 frames).
         farneback: cv2.calcOpticalFlowFarneback parameters (pyr_scale, levels, winsize, iterations, poly_n,
             poly_sigma, flags); unset ones take the OpenCV tutorial defaults.
