@@ -21,6 +21,11 @@ SUBSTEP = 0.04  # longest physics step (s)
 STOPPED = 1.0  # m/s under which a held vehicle counts as waiting in traffic
 
 
+def _substeps(dt: float) -> tuple[int, float]:
+    n = max(1, math.ceil(dt / SUBSTEP - 1e-9))
+    return n, dt / n
+
+
 @dataclass
 class Frame:
     """The ego's state and the expert's output at one frame."""
@@ -61,6 +66,7 @@ class World:
         self.vehicle_id0 = town.num_objects  # object ids: town objects, then vehicles, then pedestrians
         self.ped_id0 = town.num_objects + len(self.traffic)
         self._blocker = -1
+        self._executed = Controls(0.0, 0.0, 1.0)
 
     def light_states(self) -> np.ndarray:
         """(L,) current state of every traffic light."""
@@ -86,31 +92,34 @@ class World:
             return COMMAND_INDEX["none"]
         return self.route.command(s)
 
-    def tick(self, dt: float) -> Frame:
-        """The frame at the current time (state and expert controls), then advance the world by dt seconds."""
+    def observe(self, dt: float) -> Frame:
+        """The frame at the current time: ego state and the expert's controls for the next dt seconds."""
         ego = self.ego
-        states = self.light_states()
-        clean, reason = ego.control(self._stops(states))
-        executed, noise = ego.noisy(clean, dt)
+        clean, reason = ego.control(self._stops(self.light_states()))
+        executed, noise = ego.noisy(clean, _substeps(dt)[1])
+        self._executed = executed
         j = self.route.next_junction(ego.s)
-        frame = Frame(
+        return Frame(
             t=self.t, pos=ego.pos.copy(), yaw=ego.yaw, speed=ego.v, acc=ego.acc.copy(), clean=clean,
             executed=executed, noise=noise, command=self.command(ego.s), reason=reason, s=ego.s,
             lateral=ego.lateral_error(), in_junction=j is not None and j.s_entry <= ego.s <= j.s_exit,
         )
-        n = max(1, math.ceil(dt / SUBSTEP - 1e-9))
-        h = dt / n
+
+    def advance(self, dt: float) -> None:
+        """Simulate dt seconds in physics steps of at most SUBSTEP; the first uses the controls of `observe`."""
+        ego = self.ego
+        n, h = _substeps(dt)
         for k in range(n):
+            states = self.light_states()
             if k:
-                states = self.light_states()
                 clean, _ = ego.control(self._stops(states))
-                executed, _ = ego.noisy(clean, h)
-            ego.apply(executed, h)
+                self._executed, _ = ego.noisy(clean, h)
+            ego.apply(self._executed, h)
             npc, _ = self.traffic.poses()
-            self.traffic.step(h, states, ego.pos, self.peds.positions(), self._blocker)
+            peds = self.peds.positions()
+            self.traffic.step(h, states, ego.pos, peds, self._blocker)
             self.peds.step(h, np.concatenate([ego.pos[None], npc]))
             self.t += h
-        return frame
 
     def dynamic_faces(self) -> Faces:
         """Faces of the other vehicles and the pedestrians (the ego carries the camera and is not drawn)."""

@@ -1,0 +1,42 @@
+# gazeattn synth --config configs/demo/synth.yaml
+# The demo's data, small enough that the whole demo (gaze models + 15 agent runs) fits in ~20 min on 2 cores.
+# Gaze recordings at 25 fps, 256x112, fov 90: Town01 8 train + 2 val + 2 held-out test episodes, and 2 Town02
+# test episodes, 300 frames (12 s) each. Episode names carry the split for configs/demo/prepare.yaml
+# (`*val*`, `*test*`). CIL: 10 fps, rgb 200x88 + rgb_hires 256x112 from the same camera; SeqTrain 16 files
+# (Town01), SeqVal 6 files (3 Town01, 3 Town02), 200 frames each.
+out: data/demo
+seed: 0
+workers: 2
+mount: {x: 1.0, z: 1.7, pitch: -3.0}
+population:
+  vehicles: [8, 15]
+  pedestrians: [25, 45]
+recordings:
+  fps: 25
+  width: 256
+  height: 112
+  fov: 90
+  frames: 300
+  sets:
+    - {prefix: Town01_s01, town: Town01, subject: s01, episodes: 8}
+    - {prefix: Town01_val_s01, town: Town01, subject: s01, episodes: 2}
+    - {prefix: Town01_test_s02, town: Town01, subject: s02, episodes: 2}
+    - {prefix: Town02_test_s02, town: Town02, subject: s02, episodes: 2}
+  weathers: [ClearNoon, CloudyNoon, MidRainySunset, HardRainNoon, WetNoon, ClearSunset]
+cil:
+  fps: 10
+  width: 200
+  height: 88
+  hires_width: 256
+  hires_height: 112
+  fov: 90
+  frames_per_file: 200
+  chunk_files: 4
+  route_m: [250, 600]
+  noise_rate: 0.1
+  train:
+    - {town: Town01, files: 16}
+  val:
+    - {town: Town01, files: 3}
+    - {town: Town02, files: 3}
+  weathers: [ClearNoon, CloudyNoon, MidRainySunset, HardRainNoon, WetNoon, ClearSunset]

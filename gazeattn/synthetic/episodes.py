@@ -1,0 +1,135 @@
+"""Episodes of the synthetic world, rendered: gaze recordings (25 fps, with the observer) and CIL expert streams."""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Iterator
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from gazeattn.synthetic.config import CilSpec, Mount, Population, RecordingSpec
+from gazeattn.synthetic.observer import Glance, Observer
+from gazeattn.synthetic.render import Renderer, camera_pose
+from gazeattn.synthetic.town import LANE, ROAD_HALF, Town, build_town
+from gazeattn.synthetic.weather import get_weather
+from gazeattn.synthetic.world import Frame, World
+from gazeattn.synthetic.writers import CIL_COLUMNS, recording_row
+from gazeattn.vocab import COMMAND_TO_CIL_CODE, COMMANDS, LABELS
+
+__all__ = ["rng_for", "town", "RecordedFrame", "record_episode", "cil_targets", "cil_stream"]
+
+HALF_WIDTH = 0.95  # half the ego's width (m), for the lane and sidewalk intersection columns
+KERB_OFFSET = ROAD_HALF - LANE  # lane centre to the centre line on the left, and to the kerb on the right
+
+
+def rng_for(seed: int, key: str) -> np.random.Generator:
+    """The generator of one unit of work: independent of every other unit and of the order they run in."""
+    return np.random.default_rng([seed, zlib.crc32(key.encode())])
+
+
+@lru_cache(maxsize=4)
+def town(name: str, seed: int) -> Town:
+    """The town layout `name` for a seed (cached: every episode in a town shares it)."""
+    return build_town(name, seed)
+
+
+def _world(tw: Town, rng: np.random.Generator, pop: Population, route_m: float, noise_rate: float,
+           horizon_s: float) -> World:
+    n_veh = int(rng.integers(pop.vehicles[0], pop.vehicles[1] + 1))
+    n_ped = int(rng.integers(pop.pedestrians[0], pop.pedestrians[1] + 1))
+    return World(tw, rng, route_m, n_veh, n_ped, noise_rate=noise_rate, horizon_s=horizon_s)
+
+
+@dataclass
+class RecordedFrame:
+    """One frame of a gaze recording: the image, the ego frame, its gaze and the camera pose."""
+
+    image: np.ndarray  # (H, W, 3) uint8
+    frame: Frame
+    glance: Glance
+    location: np.ndarray  # (3,) camera location
+    rotation: np.ndarray  # (3,) pitch, yaw, roll degrees
+    ids: np.ndarray | None  # (H, W) int32 object ids when asked for
+
+
+def record_episode(name: str, town_name: str, weather: str, spec: RecordingSpec, mount: Mount, pop: Population,
+                   seed: int, ids: bool = False) -> Iterator[RecordedFrame]:
+    """Frames of one gaze recording: a human-like drive (the expert, no noise) watched by the Observer."""
+    rng = rng_for(seed, f"recording/{name}")
+    tw = town(town_name, seed)
+    duration = spec.frames / spec.fps
+    # the drive outlasts the recording: no destination, as the paper's subjects had none
+    world = _world(tw, rng, pop, route_m=12.0 * duration + 100.0, noise_rate=0.0, horizon_s=duration + 10.0)
+    rig = mount.rig(spec.width, spec.height, spec.fov)
+    renderer = Renderer(tw, get_weather(weather), rig)
+    observer = Observer(rng_for(seed, f"gaze/{name}"), spec.fps)
+    rain = rng_for(seed, f"rain/{name}")
+    dt = 1.0 / spec.fps
+    for _ in range(spec.frames):
+        frame = world.observe(dt)
+        loc, rot = camera_pose(rig, frame.pos, frame.yaw)
+        pose = renderer.pose(frame.pos, frame.yaw)
+        out = renderer.render(pose, world.dynamic_faces(), world.light_states(), rng=rain, ids=ids)
+        image, idbuf = out if ids else (out, None)
+        glance = observer.look(world, frame, pose, renderer.K, rig.width, rig.height)
+        yield RecordedFrame(image, frame, glance, loc, rot, idbuf)
+        world.advance(dt)
+
+
+def recording_rows(frames: Iterator[RecordedFrame], fps: float) -> Iterator[tuple[np.ndarray, list[str]]]:
+    """(image, gaze.csv row) pairs of recorded frames."""
+    for k, rf in enumerate(frames):
+        f = rf.frame
+        label = LABELS[1] if f.traffic else LABELS[0]
+        yield rf.image, recording_row(k, fps, rf.glance.point, rf.location, rf.rotation, COMMANDS[f.command], label,
+                                      f.speed)
+
+
+def cil_targets(frame: Frame, t_ms: float) -> np.ndarray:
+    """(28,) CoRL2017 targets row of an expert frame at game time t_ms (see docs/formats.md)."""
+    row = np.zeros(CIL_COLUMNS, dtype=np.float64)
+    c, e = frame.clean, frame.executed
+    row[0:3] = c.steer, c.throttle, c.brake
+    row[5:8] = e.steer, e.throttle, e.brake
+    row[8:10] = frame.pos
+    row[10] = frame.speed * 3.6
+    if not frame.in_junction:  # share of the car's width over the centre line / over the kerb
+        row[14] = np.clip(frame.lateral + HALF_WIDTH - KERB_OFFSET, 0.0, 2 * HALF_WIDTH) / (2 * HALF_WIDTH)
+        row[15] = np.clip(-frame.lateral + HALF_WIDTH - KERB_OFFSET, 0.0, 2 * HALF_WIDTH) / (2 * HALF_WIDTH)
+    row[16:18] = frame.acc
+    row[19] = row[20] = t_ms
+    row[21:23] = np.cos(frame.yaw), np.sin(frame.yaw)
+    row[24] = COMMAND_TO_CIL_CODE.get(frame.command, 0.0)
+    row[25] = float(frame.noise)
+    return row
+
+
+def cil_stream(key: str, town_name: str, spec: CilSpec, mount: Mount, pop: Population, seed: int,
+               frames: int) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """`frames` consecutive CIL frames (rgb, rgb_hires, targets row): expert episodes driven to their end."""
+    rng = rng_for(seed, f"cil/{key}")
+    tw = town(town_name, seed)
+    rig, rig_hi = mount.rig(spec.width, spec.height, spec.fov), mount.rig(spec.hires_width, spec.hires_height,
+                                                                           spec.fov)
+    dt = 1.0 / spec.fps
+    done = 0
+    while done < frames:
+        weather = get_weather(spec.weathers[int(rng.integers(len(spec.weathers)))])
+        route_m = float(rng.uniform(*spec.route_m))
+        max_frames = int(route_m / 1.5 * spec.fps)  # an expert slower than 1.5 m/s on average is stuck
+        world = _world(tw, rng, pop, route_m, spec.noise_rate, horizon_s=max_frames / spec.fps + 10.0)
+        lo, hi = Renderer(tw, weather, rig), Renderer(tw, weather, rig_hi)
+        rain = rng_for(seed, f"cil-rain/{key}/{done}")
+        for k in range(max_frames):
+            frame = world.observe(dt)
+            pose = lo.pose(frame.pos, frame.yaw)
+            dyn, states = world.dynamic_faces(), world.light_states()
+            img = lo.render(pose, dyn, states, rng=rain)
+            img_hi = hi.render(pose, dyn, states, rng=rain)
+            yield img, img_hi, cil_targets(frame, 1000.0 * k * dt)
+            done += 1
+            if done >= frames or (world.ego.at_end and frame.speed < 0.05):
+                break
+            world.advance(dt)

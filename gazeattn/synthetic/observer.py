@@ -1,0 +1,202 @@
+"""The human gaze model (the paper's VR drivers): a stochastic, task-driven observer.
+
+Each frame it yields one 3D gaze point in world coordinates. Gaze moves in fixations (gamma-distributed
+durations) joined by one-frame saccades; a fixation follows its target as it moves (smooth pursuit). Targets are
+what a driver needs and can see in the roof camera: the road's far point, the far point of the intended turn
+(or the crossing road when going straight), the lead vehicle, the light when approaching, pedestrians near the
+road; now and then a distractor, far more often while waiting at a light ('traffic' frames). Blinks lose the
+tracker (NaN rows) and brief glances to the side (mirrors) put about 1-2% of frames outside the camera's view.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gazeattn.geometry import project
+from gazeattn.synthetic.town import DISTRACTORS, KINDS, LANE, ROAD_HALF, right_of
+from gazeattn.synthetic.world import Frame, World
+from gazeattn.vocab import COMMAND_INDEX
+
+__all__ = ["Observer", "Glance", "TARGETS"]
+
+TARGETS = ("road", "turn", "vehicle", "light", "pedestrian", "distractor", "offview")
+# mean fixation durations (s) while driving and while waiting in traffic
+_DURATION = {
+    "road": (0.5, 0.7), "turn": (0.45, 0.6), "vehicle": (0.45, 0.8), "light": (0.4, 0.9),
+    "pedestrian": (0.5, 0.8), "distractor": (0.35, 0.8), "offview": (0.4, 0.6),
+}  # fmt: skip
+_DISTRACTOR_KINDS = np.array([KINDS.index(k) for k in DISTRACTORS])
+
+
+@dataclass
+class Glance:
+    """One frame of gaze: the world point (3,) (NaN when the tracker lost the eye), what it is on, its object id."""
+
+    point: np.ndarray
+    target: str  # a TARGETS name, 'saccade' or 'lost'
+    obj: int  # object id in the world (0: ground/road or none)
+
+
+@dataclass
+class _Target:
+    kind: str
+    ref: int  # object id, vehicle/pedestrian index, or route arc length offset (road/turn)
+    point: np.ndarray
+
+
+class Observer:
+    """A driver's eyes at `fps`; `look(world, frame, pose, K, width, height)` gives the Glance of that frame."""
+
+    def __init__(self, rng: np.random.Generator, fps: float, blink_rate: float = 0.12, offview_rate: float = 0.035):
+        self.rng = rng
+        self.fps = fps
+        self.blink_rate = blink_rate  # blinks per second (2-5 lost frames each)
+        self.offview_rate = offview_rate  # share of fixation choices that glance outside the view
+        self.current: _Target | None = None
+        self.left = 0
+        self.blink = 0
+        self.last = np.full(3, np.nan)
+
+    # candidate targets ----------------------------------------------------------------------------------------
+    def _candidates(self, world: World, frame: Frame, visible) -> list[tuple[_Target, float]]:
+        route, s, v = world.route, frame.s, frame.speed
+        waiting = frame.traffic
+        out: list[tuple[_Target, float]] = []
+        ahead = float(np.clip(2.0 * v + 10.0, 10.0, 28.0))
+        out.append((_Target("road", 0, self._road_point(world, s + ahead)), 0.8 if waiting else 3.0))
+        j = route.next_junction(s)
+        cmd = frame.command
+        if j is not None and s >= j.s_command and not waiting:
+            if cmd in (COMMAND_INDEX["left"], COMMAND_INDEX["right"]):
+                for off, w in ((6.0, 2.5), (15.0, 2.0)):
+                    out.append((_Target("turn", 0, self._road_point(world, j.s_exit + off)), w))
+            elif cmd == COMMAND_INDEX["straight"]:
+                i = route.index(j.s_entry)
+                d_in = np.array([np.cos(route.heading[i]), np.sin(route.heading[i])])
+                node = world.town.nodes[j.node]
+                for side in (-1.0, 1.0):  # look along the crossing road, both ways
+                    p = node + right_of(d_in) * side * 14.0 + d_in * LANE * side
+                    out.append((_Target("turn", 0, np.r_[p, 0.6]), 1.0))
+                out.append((_Target("turn", 0, self._road_point(world, j.s_exit + 8.0)), 1.2))
+        if j is not None and j.s_stop - s < 45.0:
+            oid = int(world.town.light_obj[j.light])
+            out.append((_Target("light", oid, world.town.obj_centre[oid]), 2.5 if waiting else 2.0))
+        pos, _ = world.traffic.poses()
+        if len(pos):
+            lead = self._lead(world, s, pos)
+            for i in range(len(pos)):
+                d = np.linalg.norm(pos[i] - frame.pos)
+                if d < 40.0:
+                    w = 3.0 if i == lead else 0.4
+                    out.append((_Target("vehicle", i, np.r_[pos[i], 0.85]), w))
+        ppos = world.peds.positions()
+        if len(ppos):
+            d = np.linalg.norm(ppos - frame.pos, axis=1)
+            lat = np.abs(world.peds.lat)
+            for k in np.flatnonzero(d < 30.0):
+                w = 4.0 if world.peds.crossing[k] else (0.5 if lat[k] < ROAD_HALF + 1.0 else 0.15)
+                out.append((_Target("pedestrian", int(k), np.r_[ppos[k], 1.15]), w))
+        town = world.town
+        dd = np.linalg.norm(town.obj_centre[:, :2] - frame.pos, axis=1)
+        cand = np.flatnonzero(np.isin(town.obj_kind, _DISTRACTOR_KINDS) & (dd < 40.0))
+        if len(cand):
+            cand = cand[np.argsort(dd[cand])[:12]]
+            share = (2.5 if waiting else 0.3) / len(cand)
+            out += [(_Target("distractor", int(o), town.obj_centre[o]), share) for o in cand]
+        pts = np.stack([t.point for t, _ in out])
+        ok = visible(pts)
+        return [c for c, good in zip(out, ok, strict=True) if good]
+
+    @staticmethod
+    def _road_point(world: World, s: float) -> np.ndarray:
+        return np.r_[world.route.point(min(s, world.route.length)), 0.4]
+
+    @staticmethod
+    def _lead(world: World, s: float, pos: np.ndarray) -> int:
+        route = world.route
+        i0, i1 = route.index(s) + 1, route.index(s + 40.0) + 1
+        pts = route.points[i0:i1]
+        if len(pts) == 0:
+            return -1
+        d2 = ((pts[:, None] - pos[None]) ** 2).sum(-1)
+        near = np.flatnonzero(d2.min(0) < 1.8**2)
+        if len(near) == 0:
+            return -1
+        return int(near[np.argmin(d2.argmin(0)[near])])
+
+    def _offview_point(self, frame: Frame) -> np.ndarray:
+        side = self.rng.choice([-1.0, 1.0])
+        ang = frame.yaw + side * np.radians(self.rng.uniform(75, 120))
+        dist = self.rng.uniform(3.0, 8.0)
+        return np.r_[frame.pos + dist * np.array([np.cos(ang), np.sin(ang)]), 1.2]
+
+    def _update(self, world: World, target: _Target, frame: Frame) -> np.ndarray | None:
+        """The target's current point, or None when it is gone."""
+        if target.kind == "vehicle":
+            pos, _ = world.traffic.poses()
+            return np.r_[pos[target.ref], 0.85]
+        if target.kind == "pedestrian":
+            return np.r_[world.peds.positions()[target.ref], 1.15]
+        if target.kind == "road":
+            ahead = float(np.clip(2.0 * frame.speed + 10.0, 10.0, 28.0))
+            return self._road_point(world, frame.s + ahead)
+        return target.point
+
+    def _obj(self, world: World, target: _Target) -> int:
+        if target.kind == "vehicle":
+            return world.vehicle_id0 + target.ref
+        if target.kind == "pedestrian":
+            return world.ped_id0 + target.ref
+        if target.kind in ("light", "distractor"):
+            return target.ref
+        return 0
+
+    # one frame ------------------------------------------------------------------------------------------------
+    def look(self, world: World, frame: Frame, pose: np.ndarray, K: np.ndarray, width: int, height: int) -> Glance:
+        """The gaze of this frame, given the world, the ego's frame and the roof camera (pose (4, 4), K (3, 3))."""
+
+        def visible(pts: np.ndarray) -> np.ndarray:
+            _, ok = project(pts, pose, K, width, height)
+            return ok
+
+        if self.blink > 0:
+            self.blink -= 1
+            return Glance(np.full(3, np.nan), "lost", 0)
+        if self.rng.random() < self.blink_rate / self.fps:
+            self.blink = int(self.rng.integers(2, 6)) - 1
+            self.current, self.left = None, 0
+            return Glance(np.full(3, np.nan), "lost", 0)
+        point = None
+        if self.current is not None and self.left > 0:
+            point = self._update(world, self.current, frame)
+            if point is not None and self.current.kind != "offview" and not visible(point[None])[0]:
+                point = None
+        if point is None:
+            new = self._choose(world, frame, visible)
+            saccade = self.current is not None and np.isfinite(self.last).all()
+            self.current = new
+            mean = _DURATION[new.kind][1 if frame.traffic else 0]
+            self.left = max(2, int(round(self.rng.gamma(3.0, mean / 3.0) * self.fps)))
+            if saccade:  # one frame in flight, half way to the new target
+                self.last = 0.5 * (self.last + new.point)
+                return Glance(self.last.copy(), "saccade", 0)
+            point = new.point
+        self.left -= 1
+        dist = np.linalg.norm(point - pose[:3, 3])
+        jitter = self.rng.normal(0.0, 0.004 * dist, 3) if self.current.kind != "offview" else np.zeros(3)
+        self.last = point
+        return Glance(point + jitter, self.current.kind, self._obj(world, self.current))
+
+    def _choose(self, world: World, frame: Frame, visible) -> _Target:
+        if self.rng.random() < self.offview_rate:
+            return _Target("offview", 0, self._offview_point(frame))
+        cands = self._candidates(world, frame, visible)
+        if not cands:
+            ahead = np.r_[frame.pos + 15.0 * np.array([np.cos(frame.yaw), np.sin(frame.yaw)]), 0.4]
+            return _Target("road", 0, ahead)
+        w = np.array([c[1] for c in cands])
+        k = int(self.rng.choice(len(cands), p=w / w.sum()))
+        return cands[k][0]
+
