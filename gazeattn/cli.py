@@ -19,6 +19,7 @@ COMMANDS: dict[str, str] = {
     "table1": "gazeattn.reports.table1:table1",
     "table2": "gazeattn.reports.table2:table2",
     "demo": "gazeattn.pipeline:demo",
+    "report": "gazeattn.reports.report:report",
 }
 
 LIGHTNING_SUBCOMMANDS = ("fit", "validate", "test", "predict")

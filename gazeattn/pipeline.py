@@ -1,0 +1,153 @@
+"""`gazeattn demo`: run a pipeline of stages (pipeline commands and LightningCLI fit/test runs) from one config.
+
+Each stage is skipped when its outputs are complete, so a second run only does what is missing. A stage is
+one of
+- `run`: a pipeline command line (e.g. `synth --config configs/demo/synth.yaml`) with `done` paths;
+- `fit`: a LightningCLI config trained into `<logs>/<run>` and then tested from its last checkpoint; the run
+  is complete once its `.done` marker exists. `foreach` expands a stage over the product of value lists.
+Strings may hold `{name}` (a foreach value), `{logs}`, `{report}`, `{data}` and `{ckpt:<run>}` (the last
+checkpoint of a finished fit run).
+"""
+
+from __future__ import annotations
+
+import itertools
+import re
+import shlex
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from gazeattn.errors import GazeattnError
+
+
+@dataclass
+class Stage:
+    """One step of the pipeline (see the module docstring)."""
+
+    name: str
+    run: str | None = None
+    done: list[str] = field(default_factory=list)
+    fit: str | None = None
+    run_name: str | None = None
+    args: list[str] = field(default_factory=list)
+    test: bool = True
+    foreach: dict[str, list[Any]] = field(default_factory=dict)
+
+
+def checkpoint_of(run_dir: Path) -> Path:
+    """The checkpoint to continue from: `last.ckpt` if saved, else the newest checkpoint of the run."""
+    ckpts = run_dir / "checkpoints"
+    if (ckpts / "last.ckpt").exists():
+        return ckpts / "last.ckpt"
+    found = sorted(ckpts.glob("*.ckpt"), key=lambda p: p.stat().st_mtime)
+    if not found:
+        raise GazeattnError(f"{ckpts}: no checkpoint found (has the run {run_dir.name!r} been trained?)")
+    return found[-1]
+
+
+class Pipeline:
+    """Expands and runs stages; `cli` is the function that runs one `gazeattn` command line."""
+
+    def __init__(self, logs: Path, values: dict[str, str], cli=None):
+        self.logs = logs
+        self.values = values
+        if cli is None:
+            from gazeattn.cli import main as cli
+        self.cli = cli
+
+    def fill(self, text: str, extra: dict[str, Any]) -> str:
+        """Substitute `{name}` and `{ckpt:run}` placeholders."""
+        def ckpt(match: re.Match) -> str:
+            return str(checkpoint_of(self.logs / self.fill(match.group(1), extra)))
+
+        text = re.sub(r"\{ckpt:([^}]+)\}", ckpt, text)
+        return text.format(**self.values, **{k: str(v) for k, v in extra.items()})
+
+    def expand(self, stage: Stage) -> list[dict[str, Any]]:
+        """The foreach product of a stage as a list of value dicts (one empty dict without foreach)."""
+        keys = list(stage.foreach)
+        return [dict(zip(keys, combo)) for combo in itertools.product(*(stage.foreach[k] for k in keys))]
+
+    def call(self, argv: list[str]) -> None:
+        code = self.cli(argv)
+        if code:
+            raise GazeattnError(f"stage command failed (exit {code}): gazeattn {shlex.join(argv)}")
+
+    def run_stage(self, stage: Stage) -> None:
+        for extra in self.expand(stage):
+            label = stage.name + (" " + " ".join(f"{k}={v}" for k, v in extra.items()) if extra else "")
+            if stage.run is not None:
+                done = [Path(self.fill(p, extra)) for p in stage.done]
+                if done and all(p.exists() for p in done):
+                    print(f"[demo] {label}: complete, skipped", flush=True)
+                    continue
+                self._timed(label, lambda: self.call(shlex.split(self.fill(stage.run, extra))))
+            elif stage.fit is not None:
+                self._fit(stage, extra, label)
+            else:
+                raise GazeattnError(f"stage {stage.name!r}: needs `run` or `fit`")
+
+    def _timed(self, label: str, fn) -> None:
+        print(f"[demo] {label}: running", flush=True)
+        start = time.perf_counter()
+        fn()
+        print(f"[demo] {label}: done in {time.perf_counter() - start:.0f} s", flush=True)
+
+    def _fit(self, stage: Stage, extra: dict[str, Any], label: str) -> None:
+        run = self.fill(stage.run_name or stage.name, extra)
+        run_dir = self.logs / run
+        marker = run_dir / ".done"
+        if marker.exists():
+            print(f"[demo] {label}: complete, skipped", flush=True)
+            return
+        config = self.fill(stage.fit, extra)
+        logger = [
+            "--trainer.logger.class_path", "lightning.pytorch.loggers.TensorBoardLogger",
+            "--trainer.logger.init_args.save_dir", str(self.logs.parent),
+            "--trainer.logger.init_args.name", self.logs.name,
+            "--trainer.logger.init_args.version", run,
+        ]
+        args = [self.fill(a, extra) for a in stage.args]
+
+        def fit_and_test() -> None:
+            resume = []
+            if (run_dir / "checkpoints" / "last.ckpt").exists():
+                resume = ["--ckpt_path", "last"]  # a killed run continues from its last checkpoint
+            self.call(["fit", "--config", config, *logger, *args, *resume])
+            if stage.test:
+                ckpt = checkpoint_of(run_dir)
+                self.call(["test", "--config", config, *logger, *args, "--ckpt_path", str(ckpt)])
+            marker.write_text(str(checkpoint_of(run_dir)) + "\n")
+
+        self._timed(label, fit_and_test)
+
+
+def demo(
+    stages: list[Stage],
+    logs: str = "lightning_logs/demo",
+    report: str = "reports/demo",
+    data: str = "data/demo",
+    only: list[str] | None = None,
+) -> None:
+    """Run the pipeline's stages in order (all, or those named in `only`), skipping complete ones.
+
+    Args:
+        stages: the stages, in order (see gazeattn.pipeline).
+        logs: folder of the runs (`<logs>/<run>` holds each run's tensorboard logs, checkpoints and table rows).
+        report: folder of the report and its figures.
+        data: folder of the generated data and caches.
+        only: names of the stages to run (default: all).
+    """
+    pipeline = Pipeline(Path(logs), {"logs": logs, "report": report, "data": data})
+    names = [s.name for s in stages]
+    for name in only or []:
+        if name not in names:
+            raise GazeattnError(f"only: unknown stage {name!r}; stages: {', '.join(names)}")
+    start = time.perf_counter()
+    for stage in stages:
+        if only and stage.name not in only:
+            continue
+        pipeline.run_stage(stage)
+    print(f"[demo] all stages complete in {time.perf_counter() - start:.0f} s; report in {report}", flush=True)

@@ -1,0 +1,121 @@
+"""The report's figures: attention overlays (Figure 5), masks (Figure 4), test error curves (Figure 7)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from gazeattn.io import atomic_path
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def overlay(image: np.ndarray, attention: np.ndarray, alpha: float = 0.5) -> np.ndarray:
+    """Blend an attention map (h, w) over an RGB image (H, W, 3) uint8 with the jet colour map -> (H, W, 3) uint8."""
+    import cv2
+
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"image: expected (H, W, 3), got {image.shape}")
+    att = np.asarray(attention, dtype=np.float32)
+    if att.shape != image.shape[:2]:
+        att = cv2.resize(att, (image.shape[1], image.shape[0]), interpolation=cv2.INTER_LINEAR)
+    top = float(att.max())
+    att = att / top if top > 0 else att
+    heat = cv2.applyColorMap(np.uint8(np.clip(att, 0, 1) * 255), cv2.COLORMAP_JET)[..., ::-1]
+    weight = (alpha * att)[..., None]  # blend more where attention is high: the frame stays readable
+    return np.uint8(np.clip(image * (1 - weight) + heat * weight, 0, 255))
+
+
+def _save(fig, path: str | Path) -> Path:
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", dpi=120, bbox_inches="tight")
+    _pyplot().close(fig)
+    return path
+
+
+def figure_masks(image: np.ndarray, attention: np.ndarray, mean_map: np.ndarray, lam: float,
+                 path: str | Path) -> Path:
+    """Figure 4: raw, soft, hard and baseline masking of one frame (H, W, 3) uint8, side by side."""
+    from gazeattn import masks
+
+    panels = {
+        "Raw": image,
+        f"Soft (lambda={lam:g})": masks.soft(image, attention, lam),
+        "Hard": masks.hard(image, attention),
+        "Baseline (mean map)": masks.baseline(image, mean_map),
+    }
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 4, figsize=(16, 2.4))
+    for ax, (title, panel) in zip(axes, panels.items()):
+        ax.imshow(panel)
+        ax.set_title(title)
+        ax.axis("off")
+    return _save(fig, path)
+
+
+def figure_predictions(frames: Sequence[np.ndarray], predicted: Sequence[np.ndarray],
+                       ground_truth: Sequence[np.ndarray], path: str | Path,
+                       titles: Sequence[str] | None = None) -> Path:
+    """Figure 5: per test frame, the ground-truth fixation map (top) and the predicted map (bottom) over the frame."""
+    n = len(frames)
+    if not (len(predicted) == len(ground_truth) == n and n > 0):
+        raise ValueError(f"frames, predicted, ground_truth: expected equal non-zero lengths, got "
+                         f"{n}, {len(predicted)}, {len(ground_truth)}")
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, n, figsize=(3.2 * n, 6.0), squeeze=False)
+    for i in range(n):
+        for row, (name, maps) in enumerate((("ground truth", ground_truth), ("predicted", predicted))):
+            ax = axes[row, i]
+            ax.imshow(overlay(frames[i], maps[i]))
+            ax.set_title(f"{titles[i]}: {name}" if titles else name, fontsize=9)
+            ax.axis("off")
+    return _save(fig, path)
+
+
+def figure_curves(curves: Mapping[str, Sequence[Sequence[tuple[int, float]]]], path: str | Path,
+                  ylabel: str, title: str = "") -> Path:
+    """Figure 7: a metric against training steps, one line per agent (mean over seeds, band = +-1 std)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for name, runs in curves.items():
+        runs = [r for r in runs if len(r)]
+        if not runs:
+            continue
+        common = sorted(set.intersection(*(set(s for s, _ in r) for r in runs)))
+        if not common:
+            continue
+        values = np.array([[dict(r)[s] for s in common] for r in runs], dtype=np.float64)
+        mean, std = values.mean(axis=0), values.std(axis=0)
+        ax.plot(common, mean, marker="o", ms=3, label=f"{name} (n={len(runs)})")
+        ax.fill_between(common, mean - std, mean + std, alpha=0.2)
+    ax.set_xlabel("training step")
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return _save(fig, path)
+
+
+def read_scalars(log_dir: str | Path, tag: str) -> list[tuple[int, float]]:
+    """(step, value) pairs of one tensorboard scalar tag under a run's log folder, sorted by step."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    points: dict[int, float] = {}
+    for event_file in sorted(Path(log_dir).glob("events.out.tfevents.*")):
+        acc = EventAccumulator(str(event_file), size_guidance={"scalars": 0})
+        acc.Reload()
+        if tag in acc.Tags().get("scalars", []):
+            points.update({e.step: float(e.value) for e in acc.Scalars(tag)})
+    return sorted(points.items())
