@@ -167,3 +167,31 @@ def test_instantiable_from_a_lightning_cli_config(cache):
     )
     dm = parser.instantiate_classes(cfg).data
     assert isinstance(dm, GazeDataModule) and dm.domains == ("flow",) and dm.clip_length == 4
+
+
+def test_end_to_end_on_the_synthetic_world(tmp_path):
+    pytest.importorskip("gazeattn.synthetic.command")
+    from gazeattn.cli import main
+
+    cfg = tmp_path / "synth.yaml"
+    cfg.write_text(
+        f"out: {tmp_path / 'data'}\nseed: 0\nworkers: 1\ncil: null\n"
+        "recordings: {fps: 25, width: 96, height: 48, fov: 90, frames: 24, sets: ["
+        "{prefix: Town01_s01, town: Town01, subject: s01, episodes: 2}, "
+        "{prefix: Town01_test_s02, town: Town01, subject: s02, episodes: 1}]}\n"
+    )
+    assert main(["synth", "--config", str(cfg)]) == 0
+    cache = tmp_path / "cache"
+    args = ["--config", "configs/demo/prepare.yaml", "--root", str(tmp_path / "data"), "--cache", str(cache)]
+    assert main(["prepare", *args, "--workers", "1"]) == 0
+    dm = GazeDataModule(str(cache), clip_length=4, batch_size=4)
+    assert dm.episodes("train") == ["Town01_s01_e00", "Town01_s01_e01"]
+    assert dm.episodes("test") == ["Town01_test_s02_e00"] and dm.full_size == (64, 64)
+    dm.setup("test")
+    batch = next(iter(dm.test_dataloader()))
+    assert set(batch) == KEYS and batch["rgb_coarse"].shape == (4, 3, 4, 32, 32)
+    torch.testing.assert_close(batch["target"].sum((1, 2)), torch.ones(4))
+    # the projected gaze points sit where the ground-truth map is high
+    for target, fix in zip(batch["target"], batch["fixations"], strict=True):
+        assert fix.any() and target[fix].mean() > 5 * target.mean()
+    assert float(dm.mean_map().sum()) == pytest.approx(1.0, abs=1e-5)
