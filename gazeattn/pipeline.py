@@ -68,7 +68,7 @@ class Pipeline:
     def expand(self, stage: Stage) -> list[dict[str, Any]]:
         """The foreach product of a stage as a list of value dicts (one empty dict without foreach)."""
         keys = list(stage.foreach)
-        return [dict(zip(keys, combo)) for combo in itertools.product(*(stage.foreach[k] for k in keys))]
+        return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(stage.foreach[k] for k in keys))]
 
     def call(self, argv: list[str]) -> None:
         code = self.cli(argv)
@@ -83,7 +83,7 @@ class Pipeline:
                 if done and all(p.exists() for p in done):
                     print(f"[demo] {label}: complete, skipped", flush=True)
                     continue
-                self._timed(label, lambda: self.call(shlex.split(self.fill(stage.run, extra))))
+                self._timed(label, lambda e=extra: self.call(shlex.split(self.fill(stage.run, e))))
             elif stage.fit is not None:
                 self._fit(stage, extra, label)
             else:

@@ -57,7 +57,7 @@ def figure_masks(image: np.ndarray, attention: np.ndarray, mean_map: np.ndarray,
     }
     plt = _pyplot()
     fig, axes = plt.subplots(1, 4, figsize=(16, 2.4))
-    for ax, (title, panel) in zip(axes, panels.items()):
+    for ax, (title, panel) in zip(axes, panels.items(), strict=True):
         ax.imshow(panel)
         ax.set_title(title)
         ax.axis("off")
@@ -107,15 +107,3 @@ def figure_curves(curves: Mapping[str, Sequence[Sequence[tuple[int, float]]]], p
     ax.legend()
     return _save(fig, path)
 
-
-def read_scalars(log_dir: str | Path, tag: str) -> list[tuple[int, float]]:
-    """(step, value) pairs of one tensorboard scalar tag under a run's log folder, sorted by step."""
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    points: dict[int, float] = {}
-    for event_file in sorted(Path(log_dir).glob("events.out.tfevents.*")):
-        acc = EventAccumulator(str(event_file), size_guidance={"scalars": 0})
-        acc.Reload()
-        if tag in acc.Tags().get("scalars", []):
-            points.update({e.step: float(e.value) for e in acc.Scalars(tag)})
-    return sorted(points.items())

@@ -1,0 +1,165 @@
+"""`gazeattn report`: Table I, Table II and Figures 4, 5 and 7 from the runs of a pipeline, in one Markdown file."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from gazeattn.errors import DataError
+from gazeattn.io import atomic_path
+from gazeattn.reports import figures
+from gazeattn.reports.table1 import read_row as read_table1_row
+from gazeattn.reports.table1 import table1 as write_table1
+from gazeattn.reports.table2 import collect, summarise
+from gazeattn.reports.table2 import table2 as write_table2
+from gazeattn.tasks.agent import CURVE_FILE
+
+EXAMPLES_FILE = "test_examples.h5"  # written by SaliencyTask at test time: frames, predicted, ground_truth
+
+
+def read_curve(run: Path, column: str) -> list[tuple[int, float]]:
+    """(step, value) of one column of an agent run's validation curve (the newest value wins per step)."""
+    path = run / CURVE_FILE
+    if not path.is_file():
+        raise DataError(path, "missing: the agent run logged no validation")
+    points: dict[int, float] = {}
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            if column not in row:
+                raise DataError(path, f"missing column {column!r}")
+            points[int(row["step"])] = float(row[column])
+    return sorted(points.items())
+
+
+def _mask_example(cil_root: Path, split: str, frame: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(image (88, 200, 3) uint8, attention (88, 200), mean map (88, 200)) of one driving frame."""
+    files = sorted((cil_root / split).glob("data_*.h5"))
+    if not files:
+        raise DataError(cil_root / split, "no data_*.h5 files")
+    per_file = 200
+    source = files[min(frame // per_file, len(files) - 1)]
+    row = frame % per_file
+    with h5py.File(source, "r") as f:
+        image = f["rgb"][row]
+    sidecar = cil_root / "attention" / split / source.name
+    with h5py.File(sidecar, "r") as f:
+        attention = f["attention"][row].astype(np.float32)
+    with h5py.File(cil_root / "attention" / "mean_map.h5", "r") as f:
+        mean_map = f["mean_map"][()]
+    return image, attention, mean_map
+
+
+def _examples(run: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    path = run / EXAMPLES_FILE
+    if not path.is_file():
+        raise DataError(path, "missing: run `gazeattn test` on this gaze model first")
+    with h5py.File(path, "r") as f:
+        return f["frames"][()], f["predicted"][()], f["ground_truth"][()]
+
+
+def _fmt_change(new: float, old: float) -> str:
+    return "n/a" if not (old and math.isfinite(new) and math.isfinite(old)) else f"{100 * (new / old - 1):+.1f}%"
+
+
+def findings(gaze: dict[str, dict], agents: dict[str, dict]) -> list[str]:
+    """The paper's claims, checked against the measured numbers (reported as measured, whatever they are)."""
+    lines = []
+    ib, plain, mean = gaze.get("Intention-Branched DR(eye)VE"), gaze.get("DR(eye)VE"), gaze.get("Mean map")
+    if ib and plain:
+        better = ib["kld"] < plain["kld"] and ib["cc"] > plain["cc"]
+        lines.append(f"Intention-branched vs plain DR(eye)VE (all frames): KLD {ib['kld']:.3f} vs {plain['kld']:.3f}, "
+                     f"CC {ib['cc']:.3f} vs {plain['cc']:.3f}: the paper's ordering {'holds' if better else 'does not hold'}.")
+    if ib and mean:
+        better = ib["kld"] < mean["kld"] and ib["cc"] > mean["cc"]
+        lines.append(f"Intention-branched vs the mean fixation map: KLD {ib['kld']:.3f} vs {mean['kld']:.3f}, "
+                     f"CC {ib['cc']:.3f} vs {mean['cc']:.3f}: {'beats' if better else 'does not beat'} the mean map.")
+    if ib:
+        lines.append(f"Driving frames vs all frames (intention-branched): KLD {ib['kld_driving']:.3f} vs {ib['kld']:.3f}.")
+    raw = agents.get("raw")
+    if raw:
+        for name, claim in (("dual", "below raw"), ("hard", "close to raw"), ("baseline", "far above raw"),
+                            ("soft", "close to raw")):
+            if name in agents:
+                a = agents[name]
+                lines.append(f"{name} vs raw test MAE: {a['mae_mean']:.4f} vs {raw['mae_mean']:.4f} "
+                             f"({_fmt_change(a['mae_mean'], raw['mae_mean'])}; MSE "
+                             f"{_fmt_change(a['mse_mean'], raw['mse_mean'])}); the paper finds it {claim}.")
+    return lines
+
+
+def report(
+    gaze_runs: list[str],
+    agents: list[str],
+    seeds: list[int],
+    logs: Path = Path("lightning_logs/demo"),
+    out: Path = Path("reports/demo"),
+    agent_run: str = "agents/{agent}/seed{seed}",
+    examples_run: str = "gaze/intention",
+    cil_root: Path = Path("data/demo/world/corl2017"),
+    mask_split: str = "SeqVal",
+    mask_frame: int = 120,
+    lam: float = 0.5,
+    notes: str = "",
+) -> Path:
+    """Write `<out>/report.md` with Table I, Table II (mean/std over seeds) and Figures 4, 5 and 7 as PNGs.
+
+    Args:
+        gaze_runs: gaze run folders under `logs`, in Table I order.
+        agents: agent names (raw, hard, soft, baseline, dual).
+        seeds: the seeds of each agent.
+        logs: the pipeline's run folder.
+        out: the report folder.
+        agent_run: an agent run's folder under `logs`, with {agent} and {seed}.
+        examples_run: the gaze run whose test examples make Figure 5.
+        cil_root: the CoRL2017 folder with its attention sidecars (Figure 4).
+        mask_split: split of the Figure 4 frame.
+        mask_frame: index of the Figure 4 frame in that split.
+        lam: lambda of the soft mask in Figure 4 (the soft agent's).
+        notes: free text appended to the report (e.g. what was measured about run time).
+    """
+    logs, out, cil_root = Path(logs), Path(out), Path(cil_root)
+    out.mkdir(parents=True, exist_ok=True)
+    table1_md = write_table1([logs / r for r in gaze_runs], out / "table1.md")
+    gaze = {}
+    for r in gaze_runs:
+        row = read_table1_row(next(iter(sorted((logs / r).rglob("table1_row.csv"))), logs / r))
+        gaze[str(row["model"])] = row
+    runs = [logs / agent_run.format(agent=a, seed=s) for a in agents for s in seeds]
+    table2_md = write_table2(runs, out / "table2.md")
+    summary = {str(e["agent"]): e for e in summarise(collect(runs))}
+
+    for column, name in (("mae", "fig7_test_mae.png"), ("mse", "fig7_test_mse.png")):
+        curves = {a: [read_curve(logs / agent_run.format(agent=a, seed=s), column) for s in seeds] for a in agents}
+        figures.figure_curves(curves, out / name, ylabel=f"test task-weighted {column.upper()}",
+                              title=f"Test {column.upper()} during training (mean ± std over seeds)")
+    image, attention, mean_map = _mask_example(cil_root, mask_split, mask_frame)
+    figures.figure_masks(image, attention, mean_map, lam, out / "fig4_masks.png")
+    frames, predicted, truth = _examples(logs / examples_run)
+    figures.figure_predictions(list(frames[:4]), list(predicted[:4]), list(truth[:4]), out / "fig5_predictions.png")
+
+    text = [
+        "# gazeattn report", "",
+        "Reproduction of Makrigiorgos et al. on the data the pipeline was given (the demo: the synthetic world).", "",
+        "## Table I: gaze prediction", "", table1_md, "",
+        "## Table II: driving agents (offline, test set)", "", table2_md, "",
+        "## What the paper claims, against what was measured", "",
+        *[f"- {line}" for line in findings(gaze, summary)], "",
+        "## Figures", "",
+        "Figure 7: test MAE of the agents during training (mean ± std over seeds)", "",
+        "![Figure 7](fig7_test_mae.png)", "", "![Figure 7, MSE](fig7_test_mse.png)", "",
+        f"Figure 4: one driving frame raw, soft (lambda {lam:g}), hard and baseline masked", "",
+        "![Figure 4](fig4_masks.png)", "",
+        "Figure 5: ground-truth (top) and predicted (bottom) attention on test frames", "",
+        "![Figure 5](fig5_predictions.png)", "",
+    ]
+    if notes:
+        text += ["## Notes", "", notes, ""]
+    path = out / "report.md"
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n".join(text))
+    print(f"report: {path}")
+    return path
