@@ -55,7 +55,7 @@ def test_sizes_and_splits(cache):
 def test_empty_frames_are_never_targets(cache):
     ds = GazeClips(cache, ["dreyeve_01", "dreyeve_02"], T, 16, ("rgb",), train=False)
     # episode 01: t = 2..6 without the empty frame 4; episode 02: t = 2..5
-    assert ds.samples.tolist() == [[0, 2], [0, 3], [0, 5], [0, 6], [1, 2], [1, 3], [1, 4], [1, 5]]
+    assert ds.samples[:, :2].tolist() == [[0, 2], [0, 3], [0, 5], [0, 6], [1, 2], [1, 3], [1, 4], [1, 5]]
     strided = GazeClips(cache, ["dreyeve_02"], T, 16, ("rgb",), train=False, stride=2)
     assert strided.samples[:, 1].tolist() == [2, 4]
 

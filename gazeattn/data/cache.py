@@ -112,22 +112,15 @@ class EpisodeFile:
         """A whole per-frame vector (e.g. 'empty', 'command', 'driving')."""
         return self.h5[name][()]
 
-    def clip(
-        self, domain: str, size: str, start: int, stop: int, box: tuple[int, int, int, int] | None = None
-    ):
-        """Frames start..stop-1 of `{domain}_{size}` as float32 (T, H, W, C): rgb in [0, 1], flow in pixels.
+    def read(self, domain: str, size: str, start: int, stop: int) -> np.ndarray:
+        """Frames start..stop-1 of `{domain}_{size}` as stored: (T, H, W, C) uint8 (rgb) or int16 (flow)."""
+        return self.h5[f"{domain}_{size}"][start:stop]
 
-        box = (y, x, h, w) reads only that window.
-        """
-        ds = self.h5[f"{domain}_{size}"]
-        data = (
-            ds[start:stop]
-            if box is None
-            else ds[start:stop, box[0] : box[0] + box[2], box[1] : box[1] + box[3]]
-        )
+    def decode(self, domain: str, data: np.ndarray) -> np.ndarray:
+        """Stored frames -> float32: rgb in [0, 1], flow in pixels (int16 / the dataset's `quant`)."""
         if domain == "rgb":
             return data.astype(np.float32) * np.float32(1.0 / 255.0)
-        return dequantise_flow(data, float(ds.attrs["quant"]))
+        return dequantise_flow(data, float(self.h5[f"{domain}_full"].attrs["quant"]))
 
     def close(self) -> None:
         """Close the handle if open in this process."""

@@ -53,11 +53,12 @@ class GazeClips(Dataset):
         samples = []
         for k, f in enumerate(self.files):
             with h5py.File(f.path, "r") as h5:  # closed again at once: no handle crosses a fork
-                empty = h5["empty"][()]
+                empty, command, driving = (h5[name][()] for name in ("empty", "command", "driving"))
             t = np.arange(clip_length - 1, len(empty), stride)
             t = t[~empty[t]]  # empty frames are never targets
-            samples.append(np.stack([np.full(len(t), k), t], axis=1))
-        self.samples = np.concatenate(samples) if samples else np.zeros((0, 2), np.int64)
+            samples.append(np.stack([np.full(len(t), k), t, command[t], driving[t]], axis=1))
+        # rows (episode, t, command, driving)
+        self.samples = np.concatenate(samples) if samples else np.zeros((0, 4), np.int64)
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -71,16 +72,16 @@ class GazeClips(Dataset):
         return y, x, c, c
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
-        k, t = (int(v) for v in self.samples[i])
+        k, t, command, driving = (int(v) for v in self.samples[i])
         f, a = self.files[k], t - self.clip_length + 1
-        box = self._box()
-        y, x, h, w = box
+        y, x, h, w = self._box()
         flip = self.flip > 0 and float(torch.rand(())) < self.flip
         out: dict[str, np.ndarray] = {}
         for d in self.domains:
-            coarse = f.clip(d, "coarse", a, t + 1)  # (T, H, W, C)
-            crop = f.clip(d, "full", a, t + 1, box)
-            last = f.clip(d, "full", t, t + 1)[0]  # (H, W, C)
+            coarse = f.decode(d, f.read(d, "coarse", a, t + 1))  # (T, H, W, C)
+            full = f.read(d, "full", a, t + 1)  # one read (whole chunks anyway), decoded only where used
+            crop = f.decode(d, full[:, y : y + h, x : x + w])
+            last = f.decode(d, full[-1])  # (H, W, C)
             if d == "flow":
                 coarse, crop, last = (v / np.float32(self.flow_scale) for v in (coarse, crop, last))
             out[f"{d}_coarse"] = coarse.transpose(3, 0, 1, 2)  # (C, T, H, W)
@@ -90,7 +91,6 @@ class GazeClips(Dataset):
         out["target"] = target
         out["target_crop"] = target[y : y + h, x : x + w]
         out["fixations"] = fixation_points(f.h5["fixation_uv"][t], f.h5["fixation_valid"][t], *self.full)
-        command = int(f.h5["command"][t])
         if flip:  # mirror every map; flow x changes sign; a left turn becomes a right turn
             out = {key: v[..., ::-1].copy() for key, v in out.items()}
             if "flow" in self.domains:
@@ -99,7 +99,7 @@ class GazeClips(Dataset):
             command = _SWAP.get(command, command)
         batch = {key: torch.from_numpy(np.ascontiguousarray(v)) for key, v in out.items()}
         batch["command"] = torch.tensor(command, dtype=torch.long)
-        batch["driving"] = torch.tensor(bool(f.h5["driving"][t]))
+        batch["driving"] = torch.tensor(bool(driving))
         return batch
 
 
