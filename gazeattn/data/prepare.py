@@ -304,6 +304,7 @@ def _finish(cache: Path, names: list[str], splits: dict, settings: dict, flow_sc
     episodes, map_sum, map_frames, train = {}, None, 0, []
     for name in names:
         path = layout.episode_path(cache, name)
+        _check_done(path, settings)  # episodes of other shards too
         with h5py.File(path, "r") as h5:
             a = h5.attrs
             episodes[name] = {
