@@ -180,24 +180,32 @@ class H5Handles:
 
     def __init__(self) -> None:
         self._files: dict[str, h5py.File] = {}
+        self._datasets: dict[tuple[str, str], h5py.Dataset] = {}
         self._pid = os.getpid()
 
     def get(self, path: str | os.PathLike) -> h5py.File:
         """The open handle of `path` in this process."""
         if self._pid != os.getpid():  # inherited through a fork: never reuse the parent's handles
-            self._files, self._pid = {}, os.getpid()
+            self._files, self._datasets, self._pid = {}, {}, os.getpid()
         key = str(path)
         handle = self._files.get(key)
         if handle is None:
             handle = self._files[key] = open_h5(key)
         return handle
 
+    def dataset(self, path: str | os.PathLike, name: str) -> h5py.Dataset:
+        """The dataset `name` of `path` (looked up once per process: h5py's name lookup is not free)."""
+        key = (str(path), name)
+        if self._pid != os.getpid() or key not in self._datasets:
+            self._datasets[key] = self.get(path)[name]
+        return self._datasets[key]
+
     def close(self) -> None:
         """Close every handle this process opened."""
         if self._pid == os.getpid():
             for handle in self._files.values():
                 handle.close()
-        self._files = {}
+        self._files, self._datasets = {}, {}
 
     def __getstate__(self) -> dict:
         return {}
@@ -216,7 +224,7 @@ class CILFrames:
     def _read(self, i: int, name: str) -> np.ndarray:
         path = self.index.files[self.index.file[i]]
         try:
-            return self.handles.get(path)[name][int(self.index.row[i])]
+            return self.handles.dataset(path, name)[int(self.index.row[i])]
         except (OSError, KeyError) as err:
             raise DataError(path, f"'{name}' row {int(self.index.row[i])} unreadable ({err})") from None
 

@@ -68,7 +68,7 @@ class AttentionMaps:
         """Attention map of index row i, (88, 200)."""
         path = self.paths[self.index.file[i]]
         try:
-            return self.handles.get(path)["attention"][int(self.index.row[i])]
+            return self.handles.dataset(path, "attention")[int(self.index.row[i])]
         except OSError as err:
             raise DataError(path, f"'attention' row {int(self.index.row[i])} unreadable ({err})") from None
 
@@ -103,12 +103,18 @@ class Photometric:
         return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
 
 
-def _chw(image: np.ndarray) -> torch.Tensor:
-    return torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1)))
+def _chw(image: np.ndarray) -> np.ndarray:
+    return image.transpose(2, 0, 1)  # a view: the copy happens once, when the batch is stacked
+
+
+def collate(samples: list[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:
+    """Stack samples of NumPy arrays into a batch of tensors (np.stack: much faster than torch.stack here)."""
+    return {key: torch.from_numpy(np.stack([s[key] for s in samples])) for key in samples[0]}
 
 
 class DrivingDataset(Dataset):
-    """Driving samples of the valid rows of an index: {image (3, 88, 200) uint8, speed (1,), command, target (4,)}."""
+    """Driving samples of the valid rows of an index, as NumPy arrays (batched by `collate`):
+    {image (3, 88, 200) uint8, speed (1,) float32, command () int64, target (4,) float32}."""
 
     def __init__(self, index: CILIndex, input: Input = "raw", lam: float = 0.5,
                  attention: AttentionMaps | None = None, mean_map: np.ndarray | None = None,
@@ -124,16 +130,12 @@ class DrivingDataset(Dataset):
     def __len__(self) -> int:
         return len(self.items)
 
-    def __getitem__(self, k: int) -> dict[str, torch.Tensor]:
+    def __getitem__(self, k: int) -> dict[str, np.ndarray]:
         i = int(self.items[k])
         rgb = self.frames.rgb(i)
         if self.augment is not None:
             rgb = self.augment(rgb)
-        sample = {
-            "speed": torch.tensor([self.index.speed[i]], dtype=torch.float32),
-            "command": torch.tensor(self.index.command[i], dtype=torch.long),
-            "target": torch.from_numpy(self.index.target[i].copy()),
-        }
+        sample = {"speed": self.index.speed[i : i + 1], "command": self.index.command[i], "target": self.index.target[i]}
         if self.input == "raw":
             sample["image"] = _chw(rgb)
         elif self.input == "baseline":
@@ -200,7 +202,7 @@ class DrivingDataModule(LightningDataModule):
     def _loader(self, name: str, shuffle: bool) -> DataLoader:
         workers = self.hparams.num_workers
         return DataLoader(self.datasets[name], batch_size=self.hparams.batch_size, shuffle=shuffle,
-                          num_workers=workers, persistent_workers=workers > 0, pin_memory=False)
+                          num_workers=workers, persistent_workers=workers > 0, collate_fn=collate)
 
     def train_dataloader(self) -> DataLoader:
         return self._loader("train", shuffle=True)
