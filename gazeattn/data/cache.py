@@ -42,7 +42,7 @@ def create_episode(
 ) -> None:
     """Create the per-episode datasets (N = frames); chunks are single frames so any clip is random access."""
     (hf, wf), (hc, wc) = full, coarse
-    opts = {"compression": compression} if compression else {}
+    opts = {"compression": compression, "shuffle": True} if compression else {}  # byte shuffle: smaller, faster
     for name, shape, dtype in (
         ("rgb_full", (hf, wf, 3), np.uint8),
         ("rgb_coarse", (hc, wc, 3), np.uint8),
