@@ -11,16 +11,22 @@ from gazeattn.synthetic.town import ROAD_HALF, SIDEWALK, Town, right_of
 __all__ = ["LightSchedule", "Traffic", "Pedestrians", "GREEN", "YELLOW", "RED", "red_light_stop"]
 
 GREEN, YELLOW, RED = 0, 1, 2
-GREEN_S, YELLOW_S = 10.0, 2.5
-PERIOD = 2 * (GREEN_S + YELLOW_S)
+GREEN_S, YELLOW_S, ALL_RED_S = 9.0, 2.5, 1.5
+PERIOD = 2 * (GREEN_S + YELLOW_S + ALL_RED_S)
 
 
 class LightSchedule:
-    """Per-junction cycles: roads along x and along y alternate green, yellow, red; random phase per junction."""
+    """Per-junction cycles: roads along x and along y take turns (green, yellow, all red); random phase each."""
 
     def __init__(self, town: Town, rng: np.random.Generator):
         self.town = town
         self.offset = rng.uniform(0, PERIOD, size=len(town.nodes))
+
+    def hold_red(self, light: int, seconds: float) -> None:
+        """Shift the phase of `light`'s junction so that this light is red from t=0 for `seconds` more."""
+        remaining = min(seconds, PERIOD - GREEN_S - YELLOW_S)
+        axis = self.town.light_axis[light]
+        self.offset[self.town.light_node[light]] = (PERIOD - remaining - axis * PERIOD / 2) % PERIOD
 
     def states(self, t: float) -> np.ndarray:
         """(L,) state of every light at time t seconds: GREEN, YELLOW or RED."""

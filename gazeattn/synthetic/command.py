@@ -125,7 +125,9 @@ def generate(cfg: SynthConfig, progress: bool = True) -> dict:
                 written, rendered = written + w, rendered + n
                 bar.update(u.frames(cfg))
         else:
-            ctx = multiprocessing.get_context("spawn")
+            # fork where there is one: no __main__ guard needed in callers' scripts; the workers share no state
+            methods = multiprocessing.get_all_start_methods()
+            ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
             with cf.ProcessPoolExecutor(max_workers=cfg.workers, mp_context=ctx) as pool:
                 futures = {pool.submit(_run_unit, u, cfg): u for u in todo}
                 for fut in cf.as_completed(futures):

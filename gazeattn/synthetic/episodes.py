@@ -12,6 +12,7 @@ import numpy as np
 from gazeattn.synthetic.config import CilSpec, Mount, Population, RecordingSpec
 from gazeattn.synthetic.observer import Glance, Observer
 from gazeattn.synthetic.render import Renderer, camera_pose
+from gazeattn.synthetic.route import STOP_BEFORE_NODE
 from gazeattn.synthetic.town import LANE, ROAD_HALF, Town, build_town
 from gazeattn.synthetic.weather import get_weather
 from gazeattn.synthetic.world import Frame, World
@@ -20,6 +21,9 @@ from gazeattn.vocab import COMMAND_TO_CIL_CODE, COMMANDS, LABELS
 
 __all__ = ["rng_for", "town", "RecordedFrame", "record_episode", "cil_targets", "cil_stream"]
 
+# share of recordings that begin waiting at a red light: with short demo episodes this gives a share of
+# 'traffic' frames near the paper's (32.7%); the rest begin 15-60 m before an intersection
+RED_START = 0.45
 HALF_WIDTH = 0.95  # half the ego's width (m), for the lane and sidewalk intersection columns
 KERB_OFFSET = ROAD_HALF - LANE  # lane centre to the centre line on the left, and to the kerb on the right
 
@@ -36,10 +40,11 @@ def town(name: str, seed: int) -> Town:
 
 
 def _world(tw: Town, rng: np.random.Generator, pop: Population, route_m: float, noise_rate: float,
-           horizon_s: float) -> World:
+           horizon_s: float, lead_in: float | None = None, red_for: float | None = None) -> World:
     n_veh = int(rng.integers(pop.vehicles[0], pop.vehicles[1] + 1))
     n_ped = int(rng.integers(pop.pedestrians[0], pop.pedestrians[1] + 1))
-    return World(tw, rng, route_m, n_veh, n_ped, noise_rate=noise_rate, horizon_s=horizon_s)
+    return World(tw, rng, route_m, n_veh, n_ped, noise_rate=noise_rate, horizon_s=horizon_s, lead_in=lead_in,
+                 red_for=red_for)
 
 
 @dataclass
@@ -61,7 +66,12 @@ def record_episode(name: str, town_name: str, weather: str, spec: RecordingSpec,
     tw = town(town_name, seed)
     duration = spec.frames / spec.fps
     # the drive outlasts the recording: no destination, as the paper's subjects had none
-    world = _world(tw, rng, pop, route_m=12.0 * duration + 100.0, noise_rate=0.0, horizon_s=duration + 10.0)
+    if rng.random() < RED_START:  # the recording begins while waiting at a red light
+        lead_in, red_for = STOP_BEFORE_NODE + 1.0, float(rng.uniform(3.0, 14.0))
+    else:
+        lead_in, red_for = float(rng.uniform(15.0, 60.0)), None
+    world = _world(tw, rng, pop, route_m=12.0 * duration + 100.0, noise_rate=0.0, horizon_s=duration + 10.0,
+                   lead_in=lead_in, red_for=red_for)
     rig = mount.rig(spec.width, spec.height, spec.fov)
     renderer = Renderer(tw, get_weather(weather), rig)
     observer = Observer(rng_for(seed, f"gaze/{name}"), spec.fps)
@@ -71,7 +81,7 @@ def record_episode(name: str, town_name: str, weather: str, spec: RecordingSpec,
         frame = world.observe(dt)
         loc, rot = camera_pose(rig, frame.pos, frame.yaw)
         pose = renderer.pose(frame.pos, frame.yaw)
-        out = renderer.render(pose, world.dynamic_faces(), world.light_states(), rng=rain, ids=ids)
+        out = renderer.render(pose, world.dynamic_faces(renderer.far), world.light_states(), rng=rain, ids=ids)
         image, idbuf = out if ids else (out, None)
         glance = observer.look(world, frame, pose, renderer.K, rig.width, rig.height)
         yield RecordedFrame(image, frame, glance, loc, rot, idbuf)
@@ -125,7 +135,7 @@ def cil_stream(key: str, town_name: str, spec: CilSpec, mount: Mount, pop: Popul
         for k in range(max_frames):
             frame = world.observe(dt)
             pose = lo.pose(frame.pos, frame.yaw)
-            dyn, states = world.dynamic_faces(), world.light_states()
+            dyn, states = world.dynamic_faces(lo.far), world.light_states()
             img = lo.render(pose, dyn, states, rng=rain)
             img_hi = hi.render(pose, dyn, states, rng=rain)
             yield img, img_hi, cil_targets(frame, 1000.0 * k * dt)

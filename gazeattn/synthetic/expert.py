@@ -13,7 +13,7 @@ import numpy as np
 
 from gazeattn.synthetic.route import STEP, Route
 
-__all__ = ["Expert", "Controls", "corridor_hit", "speed_limit", "WHEELBASE", "MAX_STEER_DEG", "REASONS"]
+__all__ = ["Expert", "Controls", "clamp", "corridor_hit", "speed_limit", "WHEELBASE", "MAX_STEER_DEG", "REASONS"]
 
 WHEELBASE = 2.7
 MAX_STEER_DEG = 40.0
@@ -23,6 +23,11 @@ DECEL = 3.0  # m/s^2 planned braking
 VEHICLE_GAP = 7.5  # centre-to-centre distance kept to a stopped lead vehicle
 PEDESTRIAN_GAP = 5.5
 REASONS = ("free", "light", "vehicle", "pedestrian", "end")
+
+
+def clamp(x: float, lo: float, hi: float) -> float:
+    """x limited to [lo, hi] (a plain float; np.clip is slow on scalars)."""
+    return float(min(max(x, lo), hi))
 
 
 @dataclass
@@ -72,8 +77,8 @@ def longitudinal(v_target: float, v: float) -> tuple[float, float]:
         return 0.0, 1.0
     err = v_target - v
     if err >= -0.3:
-        return float(np.clip(0.2 + 0.45 * err, 0.0, 0.85)), 0.0
-    return 0.0, float(np.clip(-0.35 * err, 0.05, 1.0))
+        return clamp(0.2 + 0.45 * err, 0.0, 0.85), 0.0
+    return 0.0, clamp(-0.35 * err, 0.05, 1.0)
 
 
 class Expert:
@@ -109,14 +114,14 @@ class Expert:
 
     def steer(self) -> float:
         """Pure-pursuit steering [-1, 1] towards the lane-centre point one look-ahead distance on."""
-        look = float(np.clip(2.5 + 0.6 * self.v, 4.0, 12.0))
+        look = min(max(2.5 + 0.6 * self.v, 4.0), 12.0)
         target = self.route.point(self.s + look)
         d = target - self.pos
         c, s = np.cos(self.yaw), np.sin(self.yaw)
         lx, ly = c * d[0] + s * d[1], -s * d[0] + c * d[1]
         alpha = np.arctan2(ly, lx)
         delta = np.arctan2(2.0 * WHEELBASE * np.sin(alpha), max(np.hypot(lx, ly), 1.0))
-        return float(np.clip(np.degrees(delta) / MAX_STEER_DEG, -1.0, 1.0))
+        return clamp(float(np.degrees(delta)) / MAX_STEER_DEG, -1.0, 1.0)
 
     def control(self, stops: dict[str, float]) -> tuple[Controls, str]:
         """Clean controls for the current state given stop points {reason: arc length}, and the stop reason."""
@@ -134,7 +139,7 @@ class Expert:
         phase = 1.0 - self._noise_left / self._noise_len
         self._noise_left -= dt
         bump = self._noise_amp * (1.0 - abs(2.0 * phase - 1.0))
-        return Controls(float(np.clip(clean.steer + bump, -1, 1)), clean.throttle, clean.brake), True
+        return Controls(clamp(clean.steer + bump, -1.0, 1.0), clean.throttle, clean.brake), True
 
     def apply(self, ctl: Controls, dt: float) -> None:
         """Advance the bicycle model by dt seconds under the executed controls."""

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gazeattn.geometry import project
+from gazeattn.synthetic.expert import clamp
 from gazeattn.synthetic.town import DISTRACTORS, KINDS, LANE, ROAD_HALF, right_of
 from gazeattn.synthetic.world import Frame, World
 from gazeattn.vocab import COMMAND_INDEX
@@ -24,7 +25,7 @@ __all__ = ["Observer", "Glance", "TARGETS"]
 TARGETS = ("road", "turn", "vehicle", "light", "pedestrian", "distractor", "offview")
 # mean fixation durations (s) while driving and while waiting in traffic
 _DURATION = {
-    "road": (0.5, 0.7), "turn": (0.45, 0.6), "vehicle": (0.45, 0.8), "light": (0.4, 0.9),
+    "road": (0.5, 0.7), "turn": (0.45, 0.6), "vehicle": (0.45, 0.8), "light": (0.4, 0.7),
     "pedestrian": (0.5, 0.8), "distractor": (0.35, 0.8), "offview": (0.4, 0.6),
 }  # fmt: skip
 _DISTRACTOR_KINDS = np.array([KINDS.index(k) for k in DISTRACTORS])
@@ -64,8 +65,8 @@ class Observer:
         route, s, v = world.route, frame.s, frame.speed
         waiting = frame.traffic
         out: list[tuple[_Target, float]] = []
-        ahead = float(np.clip(2.0 * v + 10.0, 10.0, 28.0))
-        out.append((_Target("road", 0, self._road_point(world, s + ahead)), 0.8 if waiting else 3.0))
+        ahead = clamp(2.0 * v + 10.0, 10.0, 28.0)
+        out.append((_Target("road", 0, self._road_point(world, s + ahead)), 0.6 if waiting else 3.0))
         j = route.next_junction(s)
         cmd = frame.command
         if j is not None and s >= j.s_command and not waiting:
@@ -82,14 +83,14 @@ class Observer:
                 out.append((_Target("turn", 0, self._road_point(world, j.s_exit + 8.0)), 1.2))
         if j is not None and j.s_stop - s < 45.0:
             oid = int(world.town.light_obj[j.light])
-            out.append((_Target("light", oid, world.town.obj_centre[oid]), 2.5 if waiting else 2.0))
+            out.append((_Target("light", oid, world.town.obj_centre[oid]), 1.0 if waiting else 2.0))
         pos, _ = world.traffic.poses()
         if len(pos):
             lead = self._lead(world, s, pos)
             for i in range(len(pos)):
                 d = np.linalg.norm(pos[i] - frame.pos)
                 if d < 40.0:
-                    w = 3.0 if i == lead else 0.4
+                    w = 3.0 if i == lead else (0.6 if waiting else 0.4)
                     out.append((_Target("vehicle", i, np.r_[pos[i], 0.85]), w))
         ppos = world.peds.positions()
         if len(ppos):
@@ -101,13 +102,14 @@ class Observer:
         town = world.town
         dd = np.linalg.norm(town.obj_centre[:, :2] - frame.pos, axis=1)
         cand = np.flatnonzero(np.isin(town.obj_kind, _DISTRACTOR_KINDS) & (dd < 40.0))
-        if len(cand):
-            cand = cand[np.argsort(dd[cand])[:12]]
-            share = (2.5 if waiting else 0.3) / len(cand)
-            out += [(_Target("distractor", int(o), town.obj_centre[o]), share) for o in cand]
         pts = np.stack([t.point for t, _ in out])
-        ok = visible(pts)
-        return [c for c, good in zip(out, ok, strict=True) if good]
+        out = [c for c, good in zip(out, visible(pts), strict=True) if good]
+        cand = cand[visible(town.obj_centre[cand])] if len(cand) else cand
+        if len(cand):  # a fixed share of attention over the nearest visible distractors
+            cand = cand[np.argsort(dd[cand])[:12]]
+            share = (3.5 if waiting else 0.3) / len(cand)
+            out += [(_Target("distractor", int(o), town.obj_centre[o]), share) for o in cand]
+        return out
 
     @staticmethod
     def _road_point(world: World, s: float) -> np.ndarray:
@@ -140,7 +142,7 @@ class Observer:
         if target.kind == "pedestrian":
             return np.r_[world.peds.positions()[target.ref], 1.15]
         if target.kind == "road":
-            ahead = float(np.clip(2.0 * frame.speed + 10.0, 10.0, 28.0))
+            ahead = clamp(2.0 * frame.speed + 10.0, 10.0, 28.0)
             return self._road_point(world, frame.s + ahead)
         return target.point
 

@@ -50,7 +50,7 @@ class Route:
 
     def index(self, s: float) -> int:
         """Row of the route point at arc length s (clamped)."""
-        return int(np.clip(round(s / STEP), 0, len(self.s) - 1))
+        return min(max(int(s / STEP + 0.5), 0), len(self.s) - 1)
 
     def point(self, s: float) -> np.ndarray:
         """(2,) lane-centre point at arc length s (clamped to the route)."""

@@ -10,7 +10,7 @@ import numpy as np
 from gazeattn.synthetic.actors import LightSchedule, Pedestrians, Traffic, red_light_stop
 from gazeattn.synthetic.expert import PEDESTRIAN_GAP, VEHICLE_GAP, Controls, Expert, corridor_hit
 from gazeattn.synthetic.mesh import Faces, box_faces, concat_faces
-from gazeattn.synthetic.route import plan_route
+from gazeattn.synthetic.route import TURN_IN, plan_route
 from gazeattn.synthetic.town import Town
 from gazeattn.vocab import COMMAND_INDEX
 
@@ -51,15 +51,32 @@ class Frame:
 
 
 class World:
-    """An episode: the ego drives a route of `route_length` metres among `vehicles` cars and `pedestrians`."""
+    """An episode: the ego drives a route of `route_length` metres among `vehicles` cars and `pedestrians`.
+
+    lead_in: if given, the ego starts that many metres before an intersection (short recordings then show
+    junctions and lights); otherwise anywhere on a road. red_for: if given, that intersection's light is red
+    for the ego's approach for the first red_for seconds.
+    """
 
     def __init__(self, town: Town, rng: np.random.Generator, route_length: float, vehicles: int, pedestrians: int,
-                 noise_rate: float = 0.0, horizon_s: float = 600.0):
+                 noise_rate: float = 0.0, horizon_s: float = 600.0, lead_in: float | None = None,
+                 red_for: float | None = None):
         self.town = town
         self.rng = rng
         self.t = 0.0
         self.lights = LightSchedule(town, rng)
-        self.route = plan_route(town, rng, route_length)
+        start = None
+        if lead_in is not None:  # start lead_in metres before an intersection with lights
+            for _ in range(100):
+                a, c = town.edges[rng.integers(len(town.edges))]
+                start = (a, c) if rng.random() < 0.5 else (c, a)
+                if town.is_junction(start[1]):
+                    break
+            span = float(np.linalg.norm(town.nodes[start[1]] - town.nodes[start[0]]))
+            lead_in = min(max(span - lead_in, TURN_IN + 2.0), span - TURN_IN - 0.5)
+        self.route = plan_route(town, rng, route_length, start=start, start_offset=lead_in)
+        if red_for is not None and self.route.junctions:  # the first light turns green in red_for seconds
+            self.lights.hold_red(self.route.junctions[0].light, red_for)
         self.ego = Expert(self.route, rng, noise_rate)
         self.traffic = Traffic(town, rng, vehicles, horizon_s * 10.0, avoid=self.route.points[0])
         self.peds = Pedestrians(town, rng, pedestrians)
@@ -121,33 +138,35 @@ class World:
             self.peds.step(h, np.concatenate([ego.pos[None], npc]))
             self.t += h
 
-    def dynamic_faces(self) -> Faces:
-        """Faces of the other vehicles and the pedestrians (the ego carries the camera and is not drawn)."""
+    def dynamic_faces(self, radius: float = np.inf) -> Faces:
+        """Faces of the other vehicles and pedestrians within radius metres (the ego carries the camera: not drawn)."""
         pos, yaw = self.traffic.poses()
+        ids = self.vehicle_id0 + np.arange(len(pos))
+        near = np.linalg.norm(pos - self.ego.pos, axis=1) < radius
+        pos, yaw, ids, colour = pos[near], yaw[near], ids[near], self.traffic.colour[near]
         parts = []
         if len(pos):
-            ids = self.vehicle_id0 + np.arange(len(pos))
             deg = np.degrees(yaw)
             fwd = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
             z = np.zeros((len(pos), 1))
             parts += [
                 box_faces(np.c_[pos, z], np.tile([4.0, 1.8, 0.3], (len(pos), 1)), deg, np.full((len(pos), 3), 25.0),
                           ids),
-                box_faces(np.c_[pos, z + 0.3], np.tile([4.5, 1.9, 0.7], (len(pos), 1)), deg, self.traffic.colour,
-                          ids),
+                box_faces(np.c_[pos, z + 0.3], np.tile([4.5, 1.9, 0.7], (len(pos), 1)), deg, colour, ids),
                 box_faces(np.c_[pos - 0.3 * fwd, z + 1.0], np.tile([2.3, 1.7, 0.55], (len(pos), 1)), deg,
                           np.tile([60.0, 75.0, 90.0], (len(pos), 1)), ids, bottom=True),
             ]
         ppos = self.peds.positions()
+        near = np.linalg.norm(ppos - self.ego.pos, axis=1) < radius
+        ppos, pyaw, pcol = ppos[near], self.peds.yaws()[near], self.peds.colour[near]
         if len(ppos):
-            ids = self.ped_id0 + np.arange(len(ppos))
-            deg = np.degrees(self.peds.yaws())
+            ids = self.ped_id0 + np.flatnonzero(near)
+            deg = np.degrees(pyaw)
             z = np.full((len(ppos), 1), 0.12)
             n = len(ppos)
             parts += [
                 box_faces(np.c_[ppos, z], np.tile([0.3, 0.42, 0.85], (n, 1)), deg, np.full((n, 3), 45.0), ids),
-                box_faces(np.c_[ppos, z + 0.85], np.tile([0.32, 0.5, 0.62], (n, 1)), deg, self.peds.colour, ids,
-                          bottom=True),
+                box_faces(np.c_[ppos, z + 0.85], np.tile([0.32, 0.5, 0.62], (n, 1)), deg, pcol, ids, bottom=True),
                 box_faces(np.c_[ppos, z + 1.49], np.tile([0.22, 0.22, 0.26], (n, 1)), deg,
                           np.tile([225.0, 180.0, 150.0], (n, 1)), ids, bottom=True),
             ]
