@@ -10,6 +10,8 @@ from collections.abc import Iterable, Iterator
 import cv2
 import numpy as np
 
+from gazeattn.errors import GazeattnError
+
 __all__ = [
     "FARNEBACK_DEFAULTS",
     "FLOW_QUANT",
@@ -39,14 +41,14 @@ def farneback_params(params: dict) -> dict:
     """All Farneback parameters: the defaults updated by `params` (checked; ValueError names a bad one)."""
     unknown = sorted(set(params) - set(FARNEBACK_DEFAULTS))
     if unknown:
-        raise ValueError(f"farneback: unknown parameter(s) {unknown}; known: {sorted(FARNEBACK_DEFAULTS)}")
+        raise GazeattnError(f"farneback: unknown parameter(s) {unknown}; known: {sorted(FARNEBACK_DEFAULTS)}")
     out = {**FARNEBACK_DEFAULTS, **params}
     for key in ("levels", "winsize", "iterations", "poly_n", "flags"):
         out[key] = int(out[key])
     if not 0.0 < float(out["pyr_scale"]) < 1.0:
-        raise ValueError(f"farneback: pyr_scale must be in (0, 1), got {out['pyr_scale']!r}")
+        raise GazeattnError(f"farneback: pyr_scale must be in (0, 1), got {out['pyr_scale']!r}")
     if out["winsize"] < 1 or out["levels"] < 0 or out["iterations"] < 1 or out["poly_n"] not in (5, 7):
-        raise ValueError(
+        raise GazeattnError(
             f"farneback: bad parameters {out} (winsize >= 1, levels >= 0, iterations >= 1, poly_n 5 or 7)"
         )
     return out
@@ -57,12 +59,12 @@ def _grey(rgb: np.ndarray, name: str) -> np.ndarray:
     if np.issubdtype(img.dtype, np.floating):  # floats are taken as [0, 1]
         img = np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
     elif img.dtype != np.uint8:
-        raise ValueError(f"{name}: expected uint8 or float in [0, 1], got dtype {img.dtype}")
+        raise GazeattnError(f"{name}: expected uint8 or float in [0, 1], got dtype {img.dtype}")
     if img.ndim == 2:
         return img
     if img.ndim == 3 and img.shape[2] == 3:
         return cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
-    raise ValueError(f"{name}: expected an (H, W, 3) RGB or (H, W) grey image, got shape {img.shape}")
+    raise GazeattnError(f"{name}: expected an (H, W, 3) RGB or (H, W) grey image, got shape {img.shape}")
 
 
 def farneback(prev_rgb: np.ndarray, next_rgb: np.ndarray, **params) -> np.ndarray:
@@ -70,7 +72,7 @@ def farneback(prev_rgb: np.ndarray, next_rgb: np.ndarray, **params) -> np.ndarra
     p = farneback_params(params)
     a, b = _grey(prev_rgb, "prev_rgb"), _grey(next_rgb, "next_rgb")
     if a.shape != b.shape:
-        raise ValueError(f"farneback: frame shapes differ: {a.shape} vs {b.shape}")
+        raise GazeattnError(f"farneback: frame shapes differ: {a.shape} vs {b.shape}")
     flow = cv2.calcOpticalFlowFarneback(
         a,
         b,

@@ -149,6 +149,15 @@ def test_bad_arguments(tmp_path, dreyeve_root):
     assert not (tmp_path / "c").exists()
 
 
+def test_bad_argument_on_the_command_line_exits_2(tmp_path, dreyeve_root, capsys):
+    args = ["prepare", "--root", str(dreyeve_root), "--cache", str(tmp_path / "c"), "--reader", "dreyeve"]
+    assert main([*args, "--shard", "3/2"]) == 2
+    assert capsys.readouterr().err.strip() == "gazeattn: error: shard: expected 'i/n' with 0 <= i < n, got '3/2'"
+    assert main([*args, "--farneback", '{"levels": 2, "win": 5}']) == 2
+    assert "farneback: unknown parameter(s) ['win']" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()
+
+
 # ---- recordings (3-D gaze projected by gazeattn.fixations) ---------------------------------------------
 
 

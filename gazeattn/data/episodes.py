@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gazeattn.errors import GazeattnError
+
 __all__ = ["Gaze", "Episode", "READERS", "open_episodes"]
 
 
@@ -61,6 +63,6 @@ READERS: dict[str, str] = {
 def open_episodes(reader: str, root: str, **kwargs) -> list[Episode]:
     """Episodes of `root` read by the reader named `reader` (a key of READERS)."""
     if reader not in READERS:
-        raise ValueError(f"reader: unknown {reader!r}; known: {sorted(READERS)}")
+        raise GazeattnError(f"reader: unknown {reader!r}; known: {sorted(READERS)}")
     module, func = READERS[reader].split(":")
     return getattr(importlib.import_module(module), func)(root, **kwargs)

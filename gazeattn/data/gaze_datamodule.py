@@ -13,6 +13,7 @@ from lightning.pytorch import LightningDataModule
 from torch.utils.data import DataLoader, Dataset
 
 from gazeattn.data.cache import EpisodeFile, read_index, read_mean_map
+from gazeattn.errors import GazeattnError
 from gazeattn.fixations import fixation_points
 from gazeattn.vocab import COMMAND_INDEX
 
@@ -134,9 +135,9 @@ class GazeDataModule(LightningDataModule):
     ):
         super().__init__()
         if domains not in ("rgb", "flow", "both"):
-            raise ValueError(f"domains: expected 'rgb', 'flow' or 'both', got {domains!r}")
+            raise GazeattnError(f"domains: expected 'rgb', 'flow' or 'both', got {domains!r}")
         if clip_length < 1 or batch_size < 1 or num_workers < 0 or eval_stride < 1 or not 0.0 <= flip <= 1.0:
-            raise ValueError(
+            raise GazeattnError(
                 f"clip_length, batch_size, eval_stride >= 1, num_workers >= 0, 0 <= flip <= 1 expected, got "
                 f"{clip_length}, {batch_size}, {eval_stride}, {num_workers}, {flip}"
             )
@@ -173,7 +174,7 @@ class GazeDataModule(LightningDataModule):
         """(h, w) of `{D}_crop` and `target_crop`."""
         c = self.hparams.crop_size or self.index["coarse_size"][0]
         if not 1 <= c <= min(self.full_size):
-            raise ValueError(f"crop_size: expected 1..{min(self.full_size)} (the full size), got {c}")
+            raise GazeattnError(f"crop_size: expected 1..{min(self.full_size)} (the full size), got {c}")
         return (c, c)
 
     @property
@@ -215,7 +216,7 @@ class GazeDataModule(LightningDataModule):
         for split in wanted.get(stage, ["train", "val", "test"]):
             ds = self._dataset(split)
             if split == "train" and len(ds) == 0:
-                raise ValueError(f"{self.cache}: no training clips (episodes {self.episodes('train')})")
+                raise GazeattnError(f"{self.cache}: no training clips (episodes {self.episodes('train')})")
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
         workers = self.hparams.num_workers

@@ -46,12 +46,12 @@ def assign_splits(
         return {name: defaults.get(name) for name in names}
     unknown = sorted(set(patterns) - set(SPLITS))
     if unknown:
-        raise ValueError(f"splits: unknown split(s) {unknown}; known: {list(SPLITS)}")
+        raise GazeattnError(f"splits: unknown split(s) {unknown}; known: {list(SPLITS)}")
     out = {}
     for name in names:
         hits = [s for s in SPLITS if any(fnmatch.fnmatchcase(name, p) for p in patterns.get(s, []))]
         if "val" in hits and "test" in hits:
-            raise ValueError(f"splits: episode {name!r} matches both val and test")
+            raise GazeattnError(f"splits: episode {name!r} matches both val and test")
         out[name] = "test" if "test" in hits else "val" if "val" in hits else "train" if hits else None
     return out
 
@@ -219,9 +219,9 @@ def _parse_shard(shard: str | None) -> tuple[int, int]:
     try:
         i, n = (int(x) for x in shard.split("/"))
     except ValueError:
-        raise ValueError(f"shard: expected 'i/n' with 0 <= i < n, got {shard!r}") from None
+        raise GazeattnError(f"shard: expected 'i/n' with 0 <= i < n, got {shard!r}") from None
     if not 0 <= i < n:
-        raise ValueError(f"shard: expected 'i/n' with 0 <= i < n, got {shard!r}")
+        raise GazeattnError(f"shard: expected 'i/n' with 0 <= i < n, got {shard!r}")
     return i, n
 
 
@@ -325,7 +325,7 @@ def _finish(cache: Path, names: list[str], splits: dict, settings: dict, flow_sc
                 map_frames += int(a["frames"]) - int(a["empty_frames"])
                 train.append(name)
     if not map_frames:
-        raise ValueError("splits: no non-empty training frames for the mean map G (set splits.train)")
+        raise GazeattnError("splits: no non-empty training frames for the mean map G (set splits.train)")
     index = {
         "version": layout.VERSION,
         "full_size": settings["full_size"],
@@ -399,19 +399,19 @@ def prepare(
         shard: 'i/n': prepare only episodes i, i+n, i+2n, ... of the sorted list.
     """
     if full_size < 8 or coarse_size < 8 or coarse_size > full_size:
-        raise ValueError(
+        raise GazeattnError(
             f"full_size/coarse_size: expected 8 <= coarse_size <= full_size, got {full_size}/{coarse_size}"
         )
     if not sigma > 0:
-        raise ValueError(f"sigma: expected > 0, got {sigma!r}")
+        raise GazeattnError(f"sigma: expected > 0, got {sigma!r}")
     if window < 0:
-        raise ValueError(f"window: expected >= 0, got {window!r}")
+        raise GazeattnError(f"window: expected >= 0, got {window!r}")
     if workers < 1:
-        raise ValueError(f"workers: expected >= 1, got {workers!r}")
+        raise GazeattnError(f"workers: expected >= 1, got {workers!r}")
     if not flow_scale > 0:
-        raise ValueError(f"flow_scale: expected > 0, got {flow_scale!r}")
+        raise GazeattnError(f"flow_scale: expected > 0, got {flow_scale!r}")
     if compression not in (None, "lzf", "gzip"):
-        raise ValueError(f"compression: expected 'lzf', 'gzip' or null, got {compression!r}")
+        raise GazeattnError(f"compression: expected 'lzf', 'gzip' or null, got {compression!r}")
     shard_i, shard_n = _parse_shard(shard)
     params = farneback_params(farneback or {})
     settings = _settings(full_size, coarse_size, sigma, window, params, compression)
@@ -421,10 +421,10 @@ def prepare(
     if episodes:
         all_eps = [e for e in all_eps if any(fnmatch.fnmatchcase(e.name, p) for p in episodes)]
         if not all_eps:
-            raise ValueError(f"episodes: no episode of {root} matches {episodes}")
+            raise GazeattnError(f"episodes: no episode of {root} matches {episodes}")
     names = sorted(e.name for e in all_eps)
     if len(set(names)) != len(names):
-        raise ValueError(f"{root}: duplicate episode names")
+        raise GazeattnError(f"{root}: duplicate episode names")
     split_of = assign_splits(names, splits, {e.name: e.split for e in all_eps})
     frames_of = {e.name: e.num_frames for e in all_eps}
 
