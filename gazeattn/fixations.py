@@ -5,11 +5,11 @@ Pixel convention: pixel (i, j) covers [j, j + 1) x [i, i + 1) in uv (u right, v 
 the convention of `geometry.project`; maps are evaluated at pixel centres and `fixation_points` marks
 the pixel that contains a point (floor of uv).
 
-Speed: Gaussians of one sigma combined by max equal exp(-D^2 / 2) with D the (sigma-scaled) distance to the
-nearest point, so each pixel needs only its nearest point. Maps are cut into tiles; for each tile only the
-points that can be nearest to one of its pixels (and lie within CUTOFF sigmas) are evaluated, and a
-pixel farther than CUTOFF sigmas from every point is 0 (the value there is below exp(-8) = 3.4e-4 of the
-peak). All of it is vectorised over frames, tiles and points.
+Speed: Gaussians of one sigma combined by max equal exp(-D^2 / 2), D the (sigma-scaled) distance to the
+nearest point, so each pixel needs only the points that can be its nearest. A frame's map is cut into
+tiles; for each tile within reach only those candidate points are evaluated (vectorised over tiles and
+points), and a pixel farther than CUTOFF sigmas from every point is 0 (the value there is below
+exp(-8) = 3.4e-4 of the peak), so the cost follows the covered area, not points x pixels.
 """
 
 from __future__ import annotations
@@ -21,8 +21,7 @@ from gazeattn.geometry import project
 __all__ = ["fixation_map", "fixation_points", "episode_gaze_uv", "episode_fixation_maps", "mean_fixation_map"]
 
 CUTOFF = 4.0  # in sigmas: a Gaussian is taken as 0 beyond this distance from its centre
-TILE = 16  # tile side in pixels
-FRAMES_PER_PASS = 64  # frames drawn together (bounds the temporaries)
+TILE = (16, 32)  # tile rows, columns in pixels
 
 
 def _check_size(height, width) -> None:
@@ -48,54 +47,89 @@ def _check_points(uv, valid) -> tuple[np.ndarray, np.ndarray]:
     return uv, valid & np.isfinite(uv).all(axis=-1)
 
 
-def _draw(uv: np.ndarray, valid: np.ndarray, height: int, width: int, sigma_x: float, sigma_y: float) -> np.ndarray:
-    """Unnormalised max-of-Gaussians maps (T, H, W) float32 (peak 1) of points uv (T, K, 2), valid (T, K)."""
-    t_count, k_count = valid.shape
-    ny, nx = -(-height // TILE), -(-width // TILE)
-    # pixel centres in sigma units, per tile: (tiles, TILE)
-    cy = ((np.arange(ny * TILE) + 0.5) / sigma_y).reshape(ny, TILE)
-    cx = ((np.arange(nx * TILE) + 0.5) / sigma_x).reshape(nx, TILE)
-    px, py = uv[..., 0] / sigma_x, uv[..., 1] / sigma_y  # (T, K)
-    # per axis: distance from each point to the nearest and farthest pixel centre of each tile row/column
-    def span(c, p):
-        lo, hi = c[:, 0][None, :, None], c[:, -1][None, :, None]
-        p = p[:, None, :]
-        near = np.maximum(np.maximum(lo - p, p - hi), 0.0)
-        far = np.maximum(np.abs(p - lo), np.abs(p - hi))
-        return near**2, far**2  # (T, tiles, K)
+def _tile_bounds(first: int, count: int, size: int, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest and highest pixel centre (count, 1), in sigma units, of `count` tiles from tile `first` on one axis."""
+    lo = ((first + np.arange(count)) * size + 0.5) / sigma
+    return lo[:, None], lo[:, None] + (size - 1) / sigma
 
-    ny2, fy2 = span(cy, py)
-    nx2, fx2 = span(cx, px)
-    near = ny2[:, :, None, :] + nx2[:, None, :, :]  # (T, ny, nx, K)
-    near[~np.broadcast_to(valid[:, None, None, :], near.shape)] = np.inf
-    far = fy2[:, :, None, :] + fx2[:, None, :, :]
-    far[~np.broadcast_to(valid[:, None, None, :], far.shape)] = np.inf
-    # a point can be some pixel's nearest only if it is nearer than the best point's farthest pixel
-    cand = (near <= far.min(axis=3, keepdims=True)) & (near <= CUTOFF**2)
-    t, iy, ix, k = np.nonzero(cand)  # C order: grouped by tile (t, iy, ix)
-    maps = np.zeros((t_count, ny, TILE, nx, TILE), dtype=np.float32)
-    if len(t):
-        dy2 = ((cy[iy] - py[t, k][:, None]) ** 2).astype(np.float32)
-        dx2 = ((cx[ix] - px[t, k][:, None]) ** 2).astype(np.float32)
-        d2 = dy2[:, :, None] + dx2[:, None, :]  # (pairs, TILE, TILE)
-        tile_id = (t * ny + iy) * nx + ix
-        starts = np.flatnonzero(np.r_[True, tile_id[1:] != tile_id[:-1]])
-        d2 = np.minimum.reduceat(d2, starts, axis=0)
-        vals = np.exp(d2 * np.float32(-0.5))
-        vals[d2 > CUTOFF**2] = 0.0
-        maps[t[starts], iy[starts], :, ix[starts], :] = vals
-    return maps.reshape(t_count, ny * TILE, nx * TILE)[:, :height, :width]
+
+def _axis_distances(lo: np.ndarray, hi: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Squared distances (tiles, n) on one axis from points p (n,) to the nearest and the farthest centre of each tile."""
+    near = np.maximum(np.maximum(lo - p, p - hi), 0.0)
+    far = np.maximum(np.abs(p - lo), np.abs(p - hi))
+    return near**2, far**2
+
+
+def _draw(out: np.ndarray, u: np.ndarray, v: np.ndarray, sigma_x: float, sigma_y: float) -> bool:
+    """Write the max of Gaussians at points (u, v) (n,) pixels, normalised to sum 1, into the zeroed map out (H, W).
+
+    Returns False (and writes nothing) when no pixel is within the cutoff of a point.
+    """
+    height, width = out.shape
+    (ty, tx), cut = TILE, CUTOFF
+    px, py = u / sigma_x, v / sigma_y  # points in sigma units
+    # the rectangle of tiles within reach of some point
+    y0 = max(0, int(np.floor((py.min() - cut) * sigma_y / ty)))
+    y1 = min(-(-height // ty), int(np.ceil((py.max() + cut) * sigma_y / ty)))
+    x0 = max(0, int(np.floor((px.min() - cut) * sigma_x / tx)))
+    x1 = min(-(-width // tx), int(np.ceil((px.max() + cut) * sigma_x / tx)))
+    if y1 <= y0 or x1 <= x0:
+        return False
+    ny, nx = y1 - y0, x1 - x0
+    lo_y, hi_y = _tile_bounds(y0, ny, ty, sigma_y)
+    lo_x, hi_x = _tile_bounds(x0, nx, tx, sigma_x)
+    near_y, far_y = _axis_distances(lo_y, hi_y, py)
+    near_x, far_x = _axis_distances(lo_x, hi_x, px)
+    near = near_y[:, None, :] + near_x[None, :, :]  # (ny, nx, n)
+    far = far_y[:, None, :] + far_x[None, :, :]
+    # point k can be a pixel's nearest only if it is nearer than the best point's farthest pixel
+    # and within the cutoff; then, for every other point j, k must be on its side of their bisector
+    # somewhere in the tile: min over the tile of 2 p.(P_j - P_k) <= |P_j|^2 - |P_k|^2 (at a corner)
+    iy, ix, k = np.nonzero((near <= far.min(axis=2, keepdims=True)) & (near <= cut**2))  # grouped by tile
+    if not len(k):
+        return False
+    ay, ax = py[None, :] - py[:, None], px[None, :] - px[:, None]  # (k, j)
+    sq = px**2 + py**2
+    rhs = sq[None, :] - sq[:, None] + 1e-9 * (1.0 + sq[None, :] + sq[:, None])
+    side_y = np.minimum(lo_y[:, :, None] * ay, hi_y[:, :, None] * ay)  # (ny, k, j)
+    side_x = np.minimum(lo_x[:, :, None] * ax, hi_x[:, :, None] * ax)
+    keep = (2.0 * (side_y[iy, k] + side_x[ix, k]) <= rhs[k]).all(axis=1)
+    iy, ix, k = iy[keep], ix[keep], k[keep]
+    tile = iy * nx + ix
+    new = np.r_[True, tile[1:] != tile[:-1]]
+    group, first = np.cumsum(new) - 1, np.flatnonzero(new)
+    rank = np.arange(len(k)) - first[group]
+    # squared distances of a tile's pixels to a point, as one product: [1, qy, qx, |q|^2] @ basis
+    ly = np.repeat((np.arange(ty) + 0.5) / sigma_y, tx)
+    lx = np.tile((np.arange(tx) + 0.5) / sigma_x, ty)
+    basis = np.stack([ly**2 + lx**2, -2 * ly, -2 * lx, np.ones_like(ly)])  # (4, ty * tx)
+    qy = py[k] - (y0 + iy) * (ty / sigma_y)
+    qx = px[k] - (x0 + ix) * (tx / sigma_x)
+    coef = np.stack([np.ones_like(qy), qy, qx, qy**2 + qx**2], axis=1)
+    d2 = coef[first] @ basis  # (tiles with a candidate, ty * tx), from each tile's first candidate
+    for r in range(1, int(rank.max()) + 1):  # then the r-th candidate of every tile at once
+        sel = np.flatnonzero(rank == r)
+        d2[group[sel]] = np.minimum(d2[group[sel]], coef[sel] @ basis)
+    d2 = d2.astype(np.float32)
+    d2[d2 > cut**2] = np.inf  # beyond the cutoff: exactly 0, whatever the tiling
+    vals = np.zeros((ny * nx, ty * tx), dtype=np.float32)
+    vals[tile[first]] = np.exp(d2 * np.float32(-0.5))
+    block = vals.reshape(ny, nx, ty, tx).transpose(0, 2, 1, 3).reshape(ny * ty, nx * tx)
+    h, w = min(height, y1 * ty) - y0 * ty, min(width, x1 * tx) - x0 * tx
+    block = block[:h, :w]
+    mass = block.sum(dtype=np.float64)
+    if not mass > 0:
+        return False
+    np.multiply(block, np.float32(1.0 / mass), out=out[y0 * ty : y0 * ty + h, x0 * tx : x0 * tx + w])
+    return True
 
 
 def _normalised_maps(uv, valid, height, width, sigma_x, sigma_y) -> tuple[np.ndarray, np.ndarray]:
-    """Sum-normalised maps (T, H, W) float32 and empty (T,) of points (T, K, 2), drawn in passes of frames."""
+    """Sum-normalised maps (T, H, W) float32 and empty (T,) bool of points uv (T, K, 2), valid (T, K)."""
     maps = np.zeros((len(uv), height, width), dtype=np.float32)
-    for a in range(0, len(uv), FRAMES_PER_PASS):
-        b = a + FRAMES_PER_PASS
-        maps[a:b] = _draw(uv[a:b], valid[a:b], height, width, sigma_x, sigma_y)
-    sums = maps.reshape(len(maps), -1).sum(axis=1, dtype=np.float64)
-    empty = ~(sums > 0)
-    maps /= np.where(empty, 1.0, sums).astype(np.float32)[:, None, None]
+    empty = np.ones(len(uv), dtype=bool)
+    for t in np.flatnonzero(valid.any(axis=1)):  # frame by frame; vectorised inside a frame
+        empty[t] = not _draw(maps[t], uv[t, valid[t], 0], uv[t, valid[t], 1], sigma_x, sigma_y)
     return maps, empty
 
 
