@@ -95,6 +95,8 @@ def _draw(out: np.ndarray, u: np.ndarray, v: np.ndarray, sigma_x: float, sigma_y
     side_x = np.minimum(lo_x[:, :, None] * ax, hi_x[:, :, None] * ax)
     keep = (2.0 * (side_y[iy, k] + side_x[ix, k]) <= rhs[k]).all(axis=1)
     iy, ix, k = iy[keep], ix[keep], k[keep]
+    if not len(k):
+        return False
     tile = iy * nx + ix
     new = np.r_[True, tile[1:] != tile[:-1]]
     group, first = np.cumsum(new) - 1, np.flatnonzero(new)
