@@ -116,18 +116,15 @@ def nss(pred: Tensor, fixations: Tensor) -> Tensor:
     return torch.where(std > 0, (at_fix - mean) / std.clamp_min(_tiny(p)), at_fix * 0)
 
 
-def _minmax_sum_normaliser(x: Tensor) -> tuple[Tensor, Tensor]:
-    """Scale and offset (B, 1) with x * scale + offset = x min-max scaled to [0, 1], then sum-normalised.
+def _minmax_sum_normaliser(x: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """Minimum, scale and flat flag (B, 1) with (x - min) * scale = x min-max scaled to [0, 1], then sum-normalised.
 
     Min-max scaling then dividing by the sum is (x - min) / (sum x - N min), no max needed;
-    a constant map (zero spread) becomes the uniform map 1 / N.
+    a constant map (flat: zero spread) is taken as the uniform map 1 / N.
     """
-    n = x.shape[1]
     lo = x.amin(dim=1, keepdim=True)
-    mass = x.sum(dim=1, keepdim=True) - n * lo
-    flat = mass <= 0
-    scale = torch.where(flat, 0.0, 1.0 / mass.clamp_min(_tiny(x)))
-    return scale, torch.where(flat, 1.0 / n, -lo * scale)
+    mass = x.sum(dim=1, keepdim=True) - x.shape[1] * lo
+    return lo, 1.0 / mass.clamp_min(_tiny(x)), mass <= 0
 
 
 def sim(pred: Tensor, target: Tensor) -> Tensor:
@@ -138,10 +135,13 @@ def sim(pred: Tensor, target: Tensor) -> Tensor:
 
 
 def _sim(p: Tensor, q: Tensor) -> Tensor:
-    sp, op = _minmax_sum_normaliser(p)
-    sq, oq = _minmax_sum_normaliser(q)
-    pn = (p * sp).add_(op)
-    return torch.minimum(pn, (q * sq).add_(oq), out=pn).sum(dim=1)
+    pn, qn = (_minmax_sum_normalised(x) for x in (p, q))
+    return torch.minimum(pn, qn, out=pn).sum(dim=1)
+
+
+def _minmax_sum_normalised(x: Tensor) -> Tensor:
+    lo, scale, flat = _minmax_sum_normaliser(x)
+    return torch.where(flat, 1.0 / x.shape[1], (x - lo).mul_(scale))
 
 
 def information_gain(pred: Tensor, fixations: Tensor, baseline: Tensor, eps: float = EPS) -> Tensor:
@@ -158,8 +158,9 @@ def information_gain(pred: Tensor, fixations: Tensor, baseline: Tensor, eps: flo
     b, i = fix.nonzero(as_tuple=True)
     bits = []
     for x in (p, base):
-        scale, offset = (t.expand(p.shape[0], 1)[b, 0] for t in _minmax_sum_normaliser(x))
-        bits.append(torch.log2(eps + x.expand_as(p)[b, i] * scale + offset))
+        lo, scale, flat = (t.expand(p.shape[0], 1)[b, 0] for t in _minmax_sum_normaliser(x))
+        norm = torch.where(flat, 1.0 / p.shape[1], (x.expand_as(p)[b, i] - lo) * scale)
+        bits.append(torch.log2(eps + norm))
     return _per_image_mean(bits[0] - bits[1], b, p.shape[0])
 
 
