@@ -78,3 +78,23 @@ def test_two_merged_instances_equal_one_over_all_data():
 def test_bad_input_names_the_argument(call, name):
     with pytest.raises(ValueError, match=name):
         call()
+
+
+def test_per_task_values_are_synced_like_compute():
+    # a fake second process: its states are gathered next to this one's and summed
+    gen = torch.Generator().manual_seed(2)
+    pred, target = torch.rand(8, 4, generator=gen), torch.rand(8, 4, generator=gen)
+    other = TaskWeightedMSE()
+    other.update(pred[5:], target[5:])
+    others = {(t.dtype, tuple(t.shape)): t for t in (other.se_sum, other.se_count)}
+
+    def gather(tensor, group=None):
+        return [tensor, others[(tensor.dtype, tuple(tensor.shape))]]
+
+    rank = TaskWeightedMSE(dist_sync_fn=gather, distributed_available_fn=lambda: True)
+    rank.update(pred[:5], target[:5])
+    per = rank.compute_per_task()
+    want = ((pred - target) ** 2).mean(0)
+    assert [float(v) for v in per.values()] == pytest.approx(want.tolist(), rel=1e-6)
+    assert float(rank.compute()) == pytest.approx(float(task_weighted_mse(pred, target)), rel=1e-6)
+    assert int(rank.se_count) == 5  # the local state is restored after the sync

@@ -251,3 +251,15 @@ def test_state_names_differ_between_metrics():
 def test_bad_input_names_the_argument(call, name):
     with pytest.raises(ValueError, match=name):
         call(smooth_maps(batch=2))
+
+
+def test_synced_states_give_the_mean_over_all_processes():
+    # a fake second process whose states are gathered next to this one's and summed
+    p, q = smooth_maps(batch=6, seed=15), smooth_maps(batch=6, seed=16)
+    other = CorrelationCoefficient()
+    other.update(p[4:], q[4:])
+    others = {t.dtype: t for t in (other.cc_sum, other.cc_count)}
+    rank = CorrelationCoefficient(dist_sync_fn=lambda t, group=None: [t, others[t.dtype]], distributed_available_fn=lambda: True)
+    rank.update(p[:4], q[:4])
+    assert float(rank.compute()) == pytest.approx(float(F.cc(p, q).double().mean()), rel=1e-6)
+    assert int(rank.cc_count) == 4

@@ -90,8 +90,11 @@ class _TaskWeighted(Metric):
         setattr(self, f"{self.kind}_count", getattr(self, f"{self.kind}_count") + preds.shape[0])
 
     def compute_per_task(self) -> dict[str, Tensor]:
-        """Unweighted mean error per task: {"steer", "throttle", "brake", "speed"} -> scalar."""
-        per = getattr(self, f"{self.kind}_sum") / getattr(self, f"{self.kind}_count")
+        """Unweighted mean error per task over every sample seen (synced over processes like compute)."""
+        with self.sync_context(
+            dist_sync_fn=self.dist_sync_fn, should_sync=self._to_sync, should_unsync=self._should_unsync
+        ):
+            per = getattr(self, f"{self.kind}_sum") / getattr(self, f"{self.kind}_count")
         return {name: per[i].float() for i, name in enumerate(TASKS)}
 
     def compute(self) -> Tensor:
