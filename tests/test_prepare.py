@@ -152,7 +152,9 @@ def test_bad_arguments(tmp_path, dreyeve_root):
 def test_bad_argument_on_the_command_line_exits_2(tmp_path, dreyeve_root, capsys):
     args = ["prepare", "--root", str(dreyeve_root), "--cache", str(tmp_path / "c"), "--reader", "dreyeve"]
     assert main([*args, "--shard", "3/2"]) == 2
-    assert capsys.readouterr().err.strip() == "gazeattn: error: shard: expected 'i/n' with 0 <= i < n, got '3/2'"
+    assert (
+        capsys.readouterr().err.strip() == "gazeattn: error: shard: expected 'i/n' with 0 <= i < n, got '3/2'"
+    )
     assert main([*args, "--farneback", '{"levels": 2, "win": 5}']) == 2
     assert "farneback: unknown parameter(s) ['win']" in capsys.readouterr().err
     assert not (tmp_path / "c").exists()
@@ -234,13 +236,17 @@ def test_bad_input_exits_2_with_one_line_and_no_cache(tmp_path, recording_root, 
     assert not cache.exists()
 
 
-def test_unreadable_frame_mid_run_leaves_no_partial_file(tmp_path, recording_root, capsys):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_unreadable_frame_mid_run_leaves_no_partial_file(tmp_path, recording_root, capsys, workers):
     (recording_root / "recordings" / "s01_e2" / "frames" / "000005.png").write_bytes(b"broken")
     cache = tmp_path / "cache"
     args = ["prepare", "--root", str(recording_root), "--cache", str(cache), "--full_size", "32",
-            "--coarse_size", "16", "--splits", '{"train": ["s01_*"]}']  # fmt: skip
+            "--coarse_size", "16", "--splits", '{"train": ["s01_*"]}', "--workers", str(workers)]  # fmt: skip
     assert main(args) == 2
     assert "s01_e2/frames/000005.png: unreadable image" in capsys.readouterr().err
-    assert _files(cache) == [
-        "episodes/s01_e1.h5"
-    ]  # the finished episode stays (resumable); no temp, no index
+    files = _files(cache)  # finished episodes stay (resumable); no temporary file, no index
+    assert "episodes/s01_e2.h5" not in files and all(
+        f.startswith("episodes/") and f.endswith(".h5") for f in files
+    )
+    if workers == 1:
+        assert files == ["episodes/s01_e1.h5"]
