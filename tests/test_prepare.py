@@ -84,10 +84,12 @@ def test_resumable_and_settings_checked(tmp_path, dreyeve_root, capsys):
     prepare(root=str(dreyeve_root), cache=str(cache), reader="dreyeve", **SIZES)
     mtime = (cache / "episodes" / "dreyeve_01.h5").stat().st_mtime_ns
     (cache / "episodes" / "dreyeve_40.h5").unlink()
+    (cache / "episodes" / ".dreyeve_40.h5.999999.tmp").write_bytes(b"left by a killed run")
     prepare(root=str(dreyeve_root), cache=str(cache), reader="dreyeve", **SIZES)
     assert "2 episode(s) already in" in capsys.readouterr().out
     assert (cache / "episodes" / "dreyeve_01.h5").stat().st_mtime_ns == mtime
     assert (cache / "episodes" / "dreyeve_40.h5").is_file()
+    assert not (cache / "episodes" / ".dreyeve_40.h5.999999.tmp").exists()
     with pytest.raises(DataError, match=r"dreyeve_01.h5: prepared with other settings \(full_size\)"):
         prepare(root=str(dreyeve_root), cache=str(cache), reader="dreyeve", **{**SIZES, "full_size": 24})
 

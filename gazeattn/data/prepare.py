@@ -431,6 +431,10 @@ def prepare(
     cache_dir = Path(cache)
     mine = names[shard_i::shard_n]
     todo = [n for n in mine if not _check_done(layout.episode_path(cache_dir, n), settings)]
+    for n in todo:  # temporaries of a killed run (this shard's episodes only)
+        final = layout.episode_path(cache_dir, n)
+        for stale in final.parent.glob(f".{final.name}.*.tmp"):
+            stale.unlink(missing_ok=True)
     skipped = len(mine) - len(todo)
     if skipped:
         print(f"prepare: {skipped} episode(s) already in {cache_dir}, skipped")
