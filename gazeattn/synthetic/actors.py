@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gazeattn.synthetic.expert import PEDESTRIAN_GAP, VEHICLE_GAP, corridor_hit, longitudinal, speed_limit
-from gazeattn.synthetic.route import STOP_BEFORE_NODE, Route, plan_route
+from gazeattn.synthetic.expert import PEDESTRIAN_GAP, VEHICLE_GAP, longitudinal, speed_limit
+from gazeattn.synthetic.route import STEP, STOP_BEFORE_NODE, Route, plan_route
 from gazeattn.synthetic.town import ROAD_HALF, SIDEWALK, Town, right_of
 
 __all__ = ["LightSchedule", "Traffic", "Pedestrians", "GREEN", "YELLOW", "RED", "red_light_stop"]
@@ -79,30 +79,42 @@ class Traffic:
         yaw = np.array([r.heading[i] for r, i in zip(self.routes, idx, strict=True)])
         return pos, yaw
 
+    def _windows(self, horizon: float) -> tuple[np.ndarray, np.ndarray]:
+        """Route points (N, M, 2) and their arc lengths (N, M) in the `horizon` metres ahead of each vehicle."""
+        m = max(1, int(horizon / STEP))
+        pts, arcs = np.empty((len(self), m, 2)), np.empty((len(self), m))
+        for i, r in enumerate(self.routes):
+            idx = np.minimum(r.index(self.s[i]) + 1 + np.arange(m), len(r.s) - 1)
+            pts[i], arcs[i] = r.points[idx], r.s[idx]
+        return pts, arcs
+
     def step(self, dt: float, states: np.ndarray, ego_pos: np.ndarray, peds: np.ndarray, ego_blocker: int) -> None:
         """Advance every vehicle by dt: speed rules against lights, the ego, each other and pedestrians.
 
         ego_blocker: the vehicle the ego waits for (-1 if none); that one ignores the ego, so neither deadlocks.
         """
+        if not len(self):
+            return
         pos, _ = self.poses()
-        everyone = np.concatenate([ego_pos[None], pos])
-        blocked = np.full(len(self), np.inf)
-        blocker = np.full(len(self), -1)
-        for i, r in enumerate(self.routes):
-            others = np.delete(everyone, i + 1, axis=0)
-            s_hit = corridor_hit(r, self.s[i], others, 1.6, 25.0)
-            if np.isfinite(s_hit):
-                k = int(np.argmin(np.linalg.norm(others - r.point(s_hit), axis=1)))
-                blocked[i], blocker[i] = s_hit, (k if k == 0 else (k if k <= i else k + 1))
-        for i in range(len(self)):
-            j = blocker[i] - 1  # npc index of the blocker (-1: ego or none)
-            if (blocker[i] > 0 and blocker[j] == i + 1 and i < j) or (blocker[i] == 0 and ego_blocker == i):
-                blocked[i] = np.inf  # two vehicles waiting on each other: the lower index goes first
+        n = len(self)
+        pts, arcs = self._windows(25.0)
+        everyone = np.concatenate([ego_pos[None], pos])  # row 0 the ego, row i + 1 vehicle i
+        d2 = ((pts[:, :, None, :] - everyone[None, None]) ** 2).sum(-1)  # (N, M, N + 1)
+        d2[np.arange(n), :, np.arange(n) + 1] = np.inf  # not oneself
+        blocked, blocker = _first_hit(d2 < 1.6**2, arcs)
+        mutual = (blocker > 0) & (blocker[np.maximum(blocker - 1, 0)] == np.arange(n) + 1) & (np.arange(n) < blocker - 1)
+        blocked[mutual | ((blocker == 0) & (np.arange(n) == ego_blocker))] = np.inf  # the lower index goes first
+        m_ped = int(15.0 / STEP)
+        if len(peds):
+            d2p = ((pts[:, :m_ped, None, :] - peds[None, None]) ** 2).sum(-1)
+            s_ped, _ = _first_hit(d2p < 1.8**2, arcs[:, :m_ped])
+        else:
+            s_ped = np.full(n, np.inf)
         for i, r in enumerate(self.routes):
             stops = {
                 "light": red_light_stop(r, self.s[i], self.v[i], states),
                 "vehicle": blocked[i] - VEHICLE_GAP,
-                "pedestrian": corridor_hit(r, self.s[i], peds, 1.8, 15.0) - PEDESTRIAN_GAP,
+                "pedestrian": s_ped[i] - PEDESTRIAN_GAP,
                 "end": r.length - 1.0,
             }
             v_target, _ = speed_limit(r, self.s[i], stops, self.cruise[i])
@@ -111,6 +123,17 @@ class Traffic:
             v_new = max(0.0, self.v[i] + acc * dt)
             self.s[i] = min(self.s[i] + 0.5 * (self.v[i] + v_new) * dt, r.length)
             self.v[i] = v_new
+
+
+def _first_hit(inside: np.ndarray, arcs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For windows inside (N, M, K) (point m of window n near object k): the arc length (N,) of the first point
+    near anything (inf if none) and that object's index (N,) (-1 if none)."""
+    any_k = inside.any(axis=2)
+    has = any_k.any(axis=1)
+    first = any_k.argmax(axis=1)
+    rows = np.arange(len(arcs))
+    who = np.where(has, inside[rows, first].argmax(axis=1), -1)
+    return np.where(has, arcs[rows, first], np.inf), who
 
 
 class Pedestrians:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from gazeattn.errors import GazeattnError
 from gazeattn.synthetic.render import CameraRig
 from gazeattn.synthetic.town import LAYOUTS
 from gazeattn.synthetic.weather import WEATHERS
@@ -102,43 +103,43 @@ class SynthConfig:
     cil: CilSpec | None = field(default_factory=CilSpec)
 
     def check(self) -> None:
-        """ValueError naming the field of the first bad value."""
+        """GazeattnError (a ValueError) naming the field of the first bad value."""
         if self.workers < 1:
-            raise ValueError(f"workers: must be >= 1, got {self.workers}")
+            raise GazeattnError(f"workers: must be >= 1, got {self.workers}")
         lo, hi = self.population.vehicles
         if not 0 <= lo <= hi:
-            raise ValueError(f"population.vehicles: expected 0 <= min <= max, got {self.population.vehicles}")
+            raise GazeattnError(f"population.vehicles: expected 0 <= min <= max, got {self.population.vehicles}")
         lo, hi = self.population.pedestrians
         if not 0 <= lo <= hi:
-            raise ValueError(f"population.pedestrians: expected 0 <= min <= max, got {self.population.pedestrians}")
+            raise GazeattnError(f"population.pedestrians: expected 0 <= min <= max, got {self.population.pedestrians}")
         specs = [("recordings", self.recordings), ("cil", self.cil)]
         for name, spec in specs:
             if spec is None:
                 continue
             for key in ("width", "height", "fps") + (("hires_width", "hires_height") if name == "cil" else ()):
                 if getattr(spec, key) <= 0:
-                    raise ValueError(f"{name}.{key}: must be > 0, got {getattr(spec, key)}")
+                    raise GazeattnError(f"{name}.{key}: must be > 0, got {getattr(spec, key)}")
             if not 0 < spec.fov < 180:
-                raise ValueError(f"{name}.fov: expected a value in (0, 180), got {spec.fov}")
+                raise GazeattnError(f"{name}.fov: expected a value in (0, 180), got {spec.fov}")
             for w in spec.weathers:
                 if w not in WEATHERS:
-                    raise ValueError(f"{name}.weathers: unknown preset {w!r}; choose from {', '.join(WEATHERS)}")
+                    raise GazeattnError(f"{name}.weathers: unknown preset {w!r}; choose from {', '.join(WEATHERS)}")
             if not spec.weathers:
-                raise ValueError(f"{name}.weathers: give at least one preset")
+                raise GazeattnError(f"{name}.weathers: give at least one preset")
             sets = spec.sets if name == "recordings" else [*spec.train, *spec.val]
             for s in sets:
                 if s.town not in LAYOUTS:
-                    raise ValueError(f"{name}: unknown town {s.town!r}; choose from {', '.join(LAYOUTS)}")
+                    raise GazeattnError(f"{name}: unknown town {s.town!r}; choose from {', '.join(LAYOUTS)}")
         if self.recordings is not None:
             if self.recordings.frames < 1:
-                raise ValueError(f"recordings.frames: must be >= 1, got {self.recordings.frames}")
+                raise GazeattnError(f"recordings.frames: must be >= 1, got {self.recordings.frames}")
             names = [s.prefix for s in self.recordings.sets]
             if len(set(names)) != len(names):
-                raise ValueError(f"recordings.sets: prefixes must be unique, got {names}")
+                raise GazeattnError(f"recordings.sets: prefixes must be unique, got {names}")
         if self.cil is not None:
             if self.cil.frames_per_file < 1 or self.cil.chunk_files < 1:
-                raise ValueError("cil.frames_per_file and cil.chunk_files: must be >= 1")
+                raise GazeattnError("cil.frames_per_file and cil.chunk_files: must be >= 1")
             if not 0 < self.cil.route_m[0] <= self.cil.route_m[1]:
-                raise ValueError(f"cil.route_m: expected 0 < min <= max, got {self.cil.route_m}")
+                raise GazeattnError(f"cil.route_m: expected 0 < min <= max, got {self.cil.route_m}")
             if self.cil.noise_rate < 0:
-                raise ValueError(f"cil.noise_rate: must be >= 0, got {self.cil.noise_rate}")
+                raise GazeattnError(f"cil.noise_rate: must be >= 0, got {self.cil.noise_rate}")

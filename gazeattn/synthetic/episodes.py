@@ -61,7 +61,10 @@ class RecordedFrame:
 
 def record_episode(name: str, town_name: str, weather: str, spec: RecordingSpec, mount: Mount, pop: Population,
                    seed: int, ids: bool = False) -> Iterator[RecordedFrame]:
-    """Frames of one gaze recording: a human-like drive (the expert, no noise) watched by the Observer."""
+    """Frames of one gaze recording: a human-like drive (the expert, no noise) watched by the Observer.
+
+    ids=True also returns each frame's object-id buffer (what the observer used to see what is visible).
+    """
     rng = rng_for(seed, f"recording/{name}")
     tw = town(town_name, seed)
     duration = spec.frames / spec.fps
@@ -81,10 +84,10 @@ def record_episode(name: str, town_name: str, weather: str, spec: RecordingSpec,
         frame = world.observe(dt)
         loc, rot = camera_pose(rig, frame.pos, frame.yaw)
         pose = renderer.pose(frame.pos, frame.yaw)
-        out = renderer.render(pose, world.dynamic_faces(renderer.far), world.light_states(), rng=rain, ids=ids)
-        image, idbuf = out if ids else (out, None)
-        glance = observer.look(world, frame, pose, renderer.K, rig.width, rig.height)
-        yield RecordedFrame(image, frame, glance, loc, rot, idbuf)
+        image, idbuf = renderer.render(pose, world.dynamic_faces(renderer.far), world.light_states(), rng=rain,
+                                       ids=True)
+        glance = observer.look(world, frame, pose, renderer.K, idbuf)
+        yield RecordedFrame(image, frame, glance, loc, rot, idbuf if ids else None)
         world.advance(dt)
 
 

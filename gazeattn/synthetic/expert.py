@@ -114,7 +114,7 @@ class Expert:
 
     def steer(self) -> float:
         """Pure-pursuit steering [-1, 1] towards the lane-centre point one look-ahead distance on."""
-        look = min(max(2.5 + 0.6 * self.v, 4.0), 12.0)
+        look = min(max(1.5 + 0.5 * self.v, 3.0), 12.0)
         target = self.route.point(self.s + look)
         d = target - self.pos
         c, s = np.cos(self.yaw), np.sin(self.yaw)

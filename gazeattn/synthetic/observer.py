@@ -48,9 +48,9 @@ class _Target:
 
 
 class Observer:
-    """A driver's eyes at `fps`; `look(world, frame, pose, K, width, height)` gives the Glance of that frame."""
+    """A driver's eyes at `fps`; `look(world, frame, pose, K, ids)` gives the Glance of that frame."""
 
-    def __init__(self, rng: np.random.Generator, fps: float, blink_rate: float = 0.12, offview_rate: float = 0.035):
+    def __init__(self, rng: np.random.Generator, fps: float, blink_rate: float = 0.12, offview_rate: float = 0.025):
         self.rng = rng
         self.fps = fps
         self.blink_rate = blink_rate  # blinks per second (2-5 lost frames each)
@@ -71,8 +71,14 @@ class Observer:
         cmd = frame.command
         if j is not None and s >= j.s_command and not waiting:
             if cmd in (COMMAND_INDEX["left"], COMMAND_INDEX["right"]):
-                for off, w in ((6.0, 2.5), (15.0, 2.0)):
-                    out.append((_Target("turn", 0, self._road_point(world, j.s_exit + off)), w))
+                mid = 0.5 * (j.s_entry + j.s_exit)
+                for s_at, w in ((mid, 2.5), (j.s_exit, 3.0), (j.s_exit + 6.0, 3.0), (j.s_exit + 15.0, 2.0)):
+                    out.append((_Target("turn", 0, self._road_point(world, s_at)), w))  # where the turn leads
+                if cmd == COMMAND_INDEX["left"]:  # oncoming traffic across the junction, on the left
+                    i = route.index(j.s_entry)
+                    d_in = np.array([np.cos(route.heading[i]), np.sin(route.heading[i])])
+                    p = world.town.nodes[j.node] + d_in * 14.0 - right_of(d_in) * LANE
+                    out.append((_Target("turn", 0, np.r_[p, 0.6]), 1.5))
             elif cmd == COMMAND_INDEX["straight"]:
                 i = route.index(j.s_entry)
                 d_in = np.array([np.cos(route.heading[i]), np.sin(route.heading[i])])
@@ -103,8 +109,9 @@ class Observer:
         dd = np.linalg.norm(town.obj_centre[:, :2] - frame.pos, axis=1)
         cand = np.flatnonzero(np.isin(town.obj_kind, _DISTRACTOR_KINDS) & (dd < 40.0))
         pts = np.stack([t.point for t, _ in out])
-        out = [c for c, good in zip(out, visible(pts), strict=True) if good]
-        cand = cand[visible(town.obj_centre[cand])] if len(cand) else cand
+        objs = np.array([self._obj(world, t) for t, _ in out])
+        out = [c for c, good in zip(out, visible(pts, objs), strict=True) if good]
+        cand = cand[visible(town.obj_centre[cand], cand)] if len(cand) else cand
         if len(cand):  # a fixed share of attention over the nearest visible distractors
             cand = cand[np.argsort(dd[cand])[:12]]
             share = (3.5 if waiting else 0.3) / len(cand)
@@ -156,12 +163,16 @@ class Observer:
         return 0
 
     # one frame ------------------------------------------------------------------------------------------------
-    def look(self, world: World, frame: Frame, pose: np.ndarray, K: np.ndarray, width: int, height: int) -> Glance:
-        """The gaze of this frame, given the world, the ego's frame and the roof camera (pose (4, 4), K (3, 3))."""
+    def look(self, world: World, frame: Frame, pose: np.ndarray, K: np.ndarray, ids: np.ndarray) -> Glance:
+        """The gaze of this frame, given the world, the ego's frame, the roof camera (pose (4, 4), K (3, 3)) and
+        the object ids (H, W) of its rendered frame: only what is visible in that image is looked at."""
+        height, width = ids.shape
 
-        def visible(pts: np.ndarray) -> np.ndarray:
-            _, ok = project(pts, pose, K, width, height)
-            return ok
+        def visible(pts: np.ndarray, objs: np.ndarray) -> np.ndarray:
+            """Points (N, 3) that project into the image onto their own object ids (N,) (0: ground/road)."""
+            uv, ok = project(pts, pose, K, width, height)
+            px = np.where(ok[:, None], uv, 0.0).astype(np.int64)
+            return ok & (ids[px[:, 1], px[:, 0]] == objs)
 
         if self.blink > 0:
             self.blink -= 1
@@ -173,7 +184,8 @@ class Observer:
         point = None
         if self.current is not None and self.left > 0:
             point = self._update(world, self.current, frame)
-            if point is not None and self.current.kind != "offview" and not visible(point[None])[0]:
+            obj = np.array([self._obj(world, self.current)])
+            if point is not None and self.current.kind != "offview" and not visible(point[None], obj)[0]:
                 point = None
         if point is None:
             new = self._choose(world, frame, visible)

@@ -19,6 +19,7 @@ from gazeattn.synthetic.weather import Weather
 __all__ = ["CameraRig", "Renderer", "camera_pose"]
 
 SHIFT = 4  # sub-pixel bits for cv2.fillPoly
+FOG_BAND = 5.0  # metres: ground polygons share the fog of their distance band (and one fill per colour)
 LAMP_LIT = np.array([[255, 45, 35], [255, 200, 30], [60, 255, 90]], dtype=np.float64)
 LAMP_OFF = np.array([45.0, 45.0, 45.0])
 
@@ -100,11 +101,13 @@ class Renderer:
         ground = np.c_[g, np.zeros(4)][None]
         self._fill(img, idbuf, ground, self.weather.fog(self.grass[None], np.array([80.0])), np.zeros(1, np.int64),
                    pose)
-        # ground-level polygons in layer order
+        # ground-level polygons, layer by layer; within a layer they never overlap, so one fill per colour
         near = np.linalg.norm(self.flat_centre[:, :2] - cam[:2], axis=1) < self.far
-        dist = np.linalg.norm(self.flat_centre[near] - cam, axis=1)
-        self._fill(img, idbuf, self.town.flat[near], self.weather.fog(self.flat_colours[near], dist),
-                   np.zeros(int(near.sum()), np.int64), pose)
+        for layer in range(3):
+            sel = near & (self.town.flat_layer == layer)
+            band = np.round(np.linalg.norm(self.flat_centre[sel] - cam, axis=1) / FOG_BAND) * FOG_BAND
+            self._fill(img, idbuf, self.town.flat[sel], self.weather.fog(self.flat_colours[sel], band),
+                       np.zeros(int(sel.sum()), np.int64), pose, batch=True)
         # upright faces
         faces, colours, centres = self._faces(dynamic, light_states)
         view = centres - cam
@@ -151,8 +154,12 @@ class Renderer:
             np.maximum.at(hi, faces.obj[extra], pts.max(axis=1))
         return lo, hi
 
-    def _fill(self, img, idbuf, polys: np.ndarray, colours: np.ndarray, obj: np.ndarray, pose: np.ndarray) -> None:
-        """Project quads (P, 4, 3) (world) through the camera and paint them in the given order."""
+    def _fill(self, img, idbuf, polys: np.ndarray, colours: np.ndarray, obj: np.ndarray, pose: np.ndarray,
+              batch: bool = False) -> None:
+        """Project quads (P, 4, 3) (world) through the camera and paint them in the given order.
+
+        batch=True: the quads do not overlap, so all of one colour go to cv2.fillPoly in one call.
+        """
         if len(polys) == 0:
             return
         pin = (world_to_camera(polys.reshape(-1, 3), pose) @ CARLA_TO_PINHOLE.T).reshape(polys.shape)
@@ -169,25 +176,36 @@ class Renderer:
             return
         pin, colours, obj = pin[keep], colours[keep], obj[keep]
         whole = (pin[..., 2] >= self.near).all(1)
-        K = self.K
-        scale = float(1 << SHIFT)
         with np.errstate(divide="ignore", invalid="ignore"):
-            uv = pin[..., :2] / pin[..., 2:3] * K[0, 0] + K[:2, 2]
-        pts = np.clip(uv * scale, -1e8, 1e8).round().astype(np.int32)
-        cols = colours.round().astype(np.int64).tolist()
-        ids = obj.tolist()
-        for k in range(len(pin)):
-            if whole[k]:
-                poly = pts[k]
-            else:
-                clipped = _clip_near(pin[k], self.near)
-                if len(clipped) < 3:
-                    continue
-                p = clipped[:, :2] / clipped[:, 2:3] * K[0, 0] + K[:2, 2]
-                poly = np.clip(p * scale, -1e8, 1e8).round().astype(np.int32)
-            cv2.fillPoly(img, [poly], cols[k], lineType=cv2.LINE_8, shift=SHIFT)
+            uv = pin[..., :2] / pin[..., 2:3] * self.K[0, 0] + self.K[:2, 2]
+        pts = np.clip(uv * (1 << SHIFT), -1e8, 1e8).round().astype(np.int32)
+        cols = colours.round().astype(np.int64)
+        polys_px = [pts[k] if whole[k] else self._clipped(pin[k]) for k in range(len(pin))]
+        if batch:
+            groups: dict[tuple, list] = {}
+            for k, poly in enumerate(polys_px):
+                if poly is not None:
+                    groups.setdefault((*cols[k].tolist(), int(obj[k])), []).append(poly)
+            for (r, g, b, oid), group in groups.items():
+                cv2.fillPoly(img, group, (r, g, b), lineType=cv2.LINE_8, shift=SHIFT)
+                if idbuf is not None:
+                    cv2.fillPoly(idbuf, group, oid, lineType=cv2.LINE_8, shift=SHIFT)
+            return
+        cols_l, ids = cols.tolist(), obj.tolist()
+        for k, poly in enumerate(polys_px):
+            if poly is None:
+                continue
+            cv2.fillPoly(img, [poly], cols_l[k], lineType=cv2.LINE_8, shift=SHIFT)
             if idbuf is not None:
                 cv2.fillPoly(idbuf, [poly], ids[k], lineType=cv2.LINE_8, shift=SHIFT)
+
+    def _clipped(self, poly: np.ndarray) -> np.ndarray | None:
+        """Fixed-point pixel polygon of a pinhole-space polygon cut at the near plane (None if nothing is left)."""
+        clipped = _clip_near(poly, self.near)
+        if len(clipped) < 3:
+            return None
+        p = clipped[:, :2] / clipped[:, 2:3] * self.K[0, 0] + self.K[:2, 2]
+        return np.clip(p * (1 << SHIFT), -1e8, 1e8).round().astype(np.int32)
 
     def _rain(self, img: np.ndarray, rng: np.random.Generator) -> None:
         h, w = img.shape[:2]
@@ -199,6 +217,5 @@ class Renderer:
         length = rng.uniform(0.04, 0.1, n) * h
         seg = np.stack([x0, y0, x0 - 0.15 * length, y0 + length], axis=1).round().astype(np.int32)
         layer = img.copy()
-        for x_a, y_a, x_b, y_b in seg.tolist():
-            cv2.line(layer, (x_a, y_a), (x_b, y_b), (205, 205, 215), 1)
+        cv2.polylines(layer, list(seg.reshape(-1, 2, 2)), False, (205, 205, 215), 1)
         cv2.addWeighted(layer, 0.35, img, 0.65, 0.0, dst=img)

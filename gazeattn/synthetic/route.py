@@ -103,7 +103,7 @@ def plan_route(town: Town, rng: np.random.Generator, length: float, start: tuple
     marks = []  # (poly index of entry, poly index of exit, node, command, light row)
     total = span - start_offset
     light_row = {int(o): k for k, o in enumerate(town.light_obj)}
-    while total < length + TURN_IN:
+    while total < length + 2 * TURN_IN:
         options = [m for m in town.neighbours[cur] if m != prev] or [prev]
         nxt = options[rng.integers(len(options))]
         p = town.nodes[cur]
@@ -125,14 +125,16 @@ def plan_route(town: Town, rng: np.random.Generator, length: float, start: tuple
         total += float(np.linalg.norm(town.nodes[nxt] - p))
         prev, cur = cur, nxt
     d_last = (town.nodes[cur] - town.nodes[prev]) / np.linalg.norm(town.nodes[cur] - town.nodes[prev])
-    overshoot = total - length
-    poly.append(town.nodes[cur] - d_last * overshoot + right_of(d_last) * LANE)
+    poly.append(town.nodes[cur] - d_last * TURN_IN + right_of(d_last) * LANE)
     poly_arr = np.asarray(poly, dtype=np.float64)
     cum = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(poly_arr, axis=0), axis=1))]
     pts, heading, s = _resample(poly_arr, cum)
+    keep = s <= length  # cut to the asked length; only junctions passed completely remain
+    pts, heading, s = pts[keep], heading[keep], s[keep]
     junctions = [
         Junction(node=n, command=cmd, s_entry=float(cum[i0]), s_exit=float(cum[i1]),
                  s_stop=float(cum[i0]) - (STOP_BEFORE_NODE - TURN_IN), light=lr)
         for i0, i1, n, cmd, lr in marks
+        if cum[i1] <= s[-1]
     ]
     return Route(pts, heading, s, curvature=np.gradient(heading) / STEP, junctions=junctions)

@@ -71,6 +71,7 @@ class Town:
     neighbours: list[list[int]]
     flat: np.ndarray  # (P, 4, 3) ground-level quads, already in draw order (roads, sidewalks, markings)
     flat_colours: np.ndarray  # (P, 3)
+    flat_layer: np.ndarray  # (P,) 0 roads, 1 sidewalks, 2 markings; polygons of one layer never overlap
     faces: Faces  # upright static faces, grouped by object
     obj_kind: np.ndarray  # (O,) index into KINDS; object id k is row k (id 0 is the ground)
     obj_centre: np.ndarray  # (O, 3) a point on the object a gaze can land on
@@ -183,8 +184,9 @@ def build_town(name: str, seed: int = 0) -> Town:
         u = (pc - pa) / length
         start, run = pa + u * ROAD_HALF, length - 2 * ROAD_HALF
         _strip(b, 0, start, u, run, -ROAD_HALF, ROAD_HALF, ground_z, ASPHALT)
-        _strip(b, 1, start, u, run, ROAD_HALF, outer, KERB_Z, SIDEWALK_COLOUR)
-        _strip(b, 1, start, u, run, -outer, -ROAD_HALF, KERB_Z, SIDEWALK_COLOUR)
+        walk0, walk_run = pa + u * outer, length - 2 * outer  # the corner squares cover the rest: no overlaps
+        _strip(b, 1, walk0, u, walk_run, ROAD_HALF, outer, KERB_Z, SIDEWALK_COLOUR)
+        _strip(b, 1, walk0, u, walk_run, -outer, -ROAD_HALF, KERB_Z, SIDEWALK_COLOUR)
         s = 1.5
         while s + 3.0 < run - 1.5:  # dashed centre line
             _strip(b, 2, start + u * s, u, 3.0, -0.08, 0.08, 0.02, MARKING)
@@ -233,6 +235,7 @@ def build_town(name: str, seed: int = 0) -> Town:
         neighbours=neighbours,
         flat=np.stack([b.flat[k][1] for k in flat_sorted]),
         flat_colours=np.array([b.flat[k][2] for k in flat_sorted], dtype=np.float64),
+        flat_layer=np.array([b.flat[k][0] for k in flat_sorted], dtype=np.int64),
         faces=faces,
         obj_kind=np.array(b.kind, dtype=np.int64),
         obj_centre=np.stack(b.centre),

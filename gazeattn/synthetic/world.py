@@ -17,7 +17,7 @@ from gazeattn.vocab import COMMAND_INDEX
 __all__ = ["World", "Frame", "NONE_DISTANCE", "SUBSTEP"]
 
 NONE_DISTANCE = 10.0  # metres before the route's end from which the command is 'none'
-SUBSTEP = 0.04  # longest physics step (s)
+SUBSTEP = 0.05  # longest physics step (s)
 STOPPED = 1.0  # m/s under which a held vehicle counts as waiting in traffic
 
 
