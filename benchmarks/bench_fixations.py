@@ -18,19 +18,18 @@ import numpy as np  # noqa: E402
 from gazeattn.fixations import episode_fixation_maps, fixation_map  # noqa: E402
 from gazeattn.geometry import carla_transform, intrinsics, unproject  # noqa: E402
 
-SIZE, POINTS, SIGMA, FRAMES, REF_FRAMES, CHUNK = 448, 25, 16.0, 400, 6, 50
+SIZE, POINTS, SIGMA, FRAMES, REF_FRAMES, CHUNK = 448, 25, 16.0, 400, 6, 32
 
 
-def gaze_windows(frames: int, seed: int = 0) -> np.ndarray:
-    """Windows of 25 gaze points (frames, 25, 2) like a driver's second: 2-4 fixations with tremor, saccades between."""
+def gaze_track(frames: int, seed: int = 0) -> np.ndarray:
+    """Pixel gaze (frames, 2) like a driver's: fixations of 4-12 frames (2 px tremor), saccades between them."""
     rng = np.random.default_rng(seed)
-    uv = np.empty((frames, POINTS, 2))
-    for t in range(frames):
-        n_fix = rng.integers(2, 5)
-        centres = SIZE / 2 + rng.normal(0, 50, (n_fix, 2))
-        owner = np.sort(rng.integers(0, n_fix, POINTS))
-        uv[t] = centres[owner] + rng.normal(0, 2.0, (POINTS, 2))
-    return np.clip(uv, 0, SIZE - 1e-3)
+    track, t = np.empty((frames, 2)), 0
+    while t < frames:
+        n = int(rng.integers(4, 13))
+        track[t : t + n] = SIZE / 2 + rng.normal(0, 50, 2) + rng.normal(0, 2.0, (len(track[t : t + n]), 2))
+        t += n
+    return np.clip(track, 0, SIZE - 1e-3)
 
 
 def reference(uv: np.ndarray) -> np.ndarray:
@@ -50,7 +49,8 @@ def timed(fn) -> tuple[float, object]:
 
 
 def main() -> None:
-    uv = gaze_windows(FRAMES)
+    track = gaze_track(FRAMES + POINTS)
+    uv = np.stack([track[t : t + POINTS] for t in range(FRAMES)])  # each frame's window of 25 points
     valid = np.ones(POINTS, bool)
     t_ref, ref = timed(lambda: [reference(uv[t]) for t in range(REF_FRAMES)])
     ours = [fixation_map(uv[t], valid, SIZE, SIZE, SIGMA) for t in range(REF_FRAMES)]
@@ -58,15 +58,14 @@ def main() -> None:
     # maps are dropped as made, as a consumer writing them out would: fresh memory is not what is timed
     t_ours, _ = timed(lambda: [fixation_map(uv[t], valid, SIZE, SIZE, SIGMA).sum() for t in range(FRAMES)])
 
-    # the episode path: a camera standing still, gaze points 20 m ahead, one window per frame
+    # the episode path: a camera standing still, the same gaze 20 m ahead; maps in chunks, as prepare does
     K = intrinsics(SIZE, SIZE, 90.0)
-    pose = np.repeat(carla_transform([0.0, 0.0, 1.5], [0.0, 0.0, 0.0])[None], FRAMES, axis=0)
-    gaze_world = unproject(uv[:, POINTS // 2], np.full(FRAMES, 20.0), pose, K)
-    chunks = range(0, FRAMES, CHUNK)
+    pose = np.repeat(carla_transform([0.0, 0.0, 1.5], [0.0, 0.0, 0.0])[None], len(track), axis=0)
+    gaze_world = unproject(track, np.full(len(track), 20.0), pose, K)
     t_ep, _ = timed(
         lambda: [
             episode_fixation_maps(gaze_world[a : a + CHUNK], pose[a : a + CHUNK], K, SIZE, SIZE, SIGMA)[0].sum()
-            for a in chunks
+            for a in range(0, FRAMES, CHUNK)
         ]
     )
 

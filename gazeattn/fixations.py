@@ -14,6 +14,8 @@ exp(-8) = 3.4e-4 of the peak), so the cost follows the covered area, not points 
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from gazeattn.geometry import project
@@ -60,6 +62,16 @@ def _axis_distances(lo: np.ndarray, hi: np.ndarray, p: np.ndarray) -> tuple[np.n
     return near**2, far**2
 
 
+@functools.lru_cache(maxsize=16)
+def _basis(ty: int, tx: int, sigma_y: float, sigma_x: float) -> np.ndarray:
+    """(4, ty * tx) with [1, qy, qx, |q|^2] @ basis = squared distances of a tile's pixels to q (sigma units)."""
+    ly = np.repeat((np.arange(ty) + 0.5) / sigma_y, tx)
+    lx = np.tile((np.arange(tx) + 0.5) / sigma_x, ty)
+    basis = np.stack([ly**2 + lx**2, -2 * ly, -2 * lx, np.ones_like(ly)])
+    basis.flags.writeable = False
+    return basis
+
+
 def _draw(out: np.ndarray, u: np.ndarray, v: np.ndarray, sigma_x: float, sigma_y: float) -> bool:
     """Write the max of Gaussians at points (u, v) (n,) pixels, normalised to sum 1, into the zeroed map out (H, W).
 
@@ -78,40 +90,54 @@ def _draw(out: np.ndarray, u: np.ndarray, v: np.ndarray, sigma_x: float, sigma_y
     ny, nx = y1 - y0, x1 - x0
     lo_y, hi_y = _tile_bounds(y0, ny, ty, sigma_y)
     lo_x, hi_x = _tile_bounds(x0, nx, tx, sigma_x)
-    near_y, far_y = _axis_distances(lo_y, hi_y, py)
+    near_y, far_y = _axis_distances(lo_y, hi_y, py)  # (ny, n)
     near_x, far_x = _axis_distances(lo_x, hi_x, px)
-    near = near_y[:, None, :] + near_x[None, :, :]  # (ny, nx, n)
-    far = far_y[:, None, :] + far_x[None, :, :]
-    # point k can be a pixel's nearest only if it is nearer than the best point's farthest pixel
-    # and within the cutoff; then, for every other point j, k must be on its side of their bisector
-    # somewhere in the tile: min over the tile of 2 p.(P_j - P_k) <= |P_j|^2 - |P_k|^2 (at a corner)
-    iy, ix, k = np.nonzero((near <= far.min(axis=2, keepdims=True)) & (near <= cut**2))  # grouped by tile
-    if not len(k):
-        return False
+    # Voronoi cells are convex: a tile whose 4 corner pixels share their nearest point lies in that
+    # point's cell, so that point is its one candidate (if within the cutoff)
+    corner_y2 = (np.concatenate([lo_y, hi_y], axis=1)[:, :, None] - py) ** 2  # (ny, 2, n)
+    corner_x2 = (np.concatenate([lo_x, hi_x], axis=1)[:, :, None] - px) ** 2
+    nearest = (corner_y2[:, :, None, None, :] + corner_x2[None, None, :, :, :]).argmin(axis=4)
+    nearest = nearest.transpose(0, 2, 1, 3).reshape(ny, nx, 4)
+    agree = (nearest == nearest[:, :, :1]).all(axis=2)
+    iy_a, ix_a = np.nonzero(agree)
+    k_a = nearest[iy_a, ix_a, 0]
+    inside = near_y[iy_a, k_a] + near_x[ix_a, k_a] <= cut**2
+    # other tiles: point k can be a pixel's nearest only if it is nearer than the best point's farthest
+    # pixel and within the cutoff, and, for every other point j, on its side of their bisector somewhere
+    # in the tile: min over the tile of 2 p.(P_j - P_k) <= |P_j|^2 - |P_k|^2 (a linear function: at a corner)
+    iy_o, ix_o = np.nonzero(~agree)
+    near = near_y[iy_o] + near_x[ix_o]  # (other tiles, n)
+    far = far_y[iy_o] + far_x[ix_o]
+    t_o, k_o = np.nonzero((near <= far.min(axis=1, keepdims=True)) & (near <= cut**2))
+    iy_o, ix_o = iy_o[t_o], ix_o[t_o]
     ay, ax = py[None, :] - py[:, None], px[None, :] - px[:, None]  # (k, j)
     sq = px**2 + py**2
     rhs = sq[None, :] - sq[:, None] + 1e-9 * (1.0 + sq[None, :] + sq[:, None])
-    side_y = np.minimum(lo_y[:, :, None] * ay, hi_y[:, :, None] * ay)  # (ny, k, j)
-    side_x = np.minimum(lo_x[:, :, None] * ax, hi_x[:, :, None] * ax)
-    keep = (2.0 * (side_y[iy, k] + side_x[ix, k]) <= rhs[k]).all(axis=1)
-    iy, ix, k = iy[keep], ix[keep], k[keep]
+    side_y = np.minimum(lo_y[iy_o] * ay[k_o], hi_y[iy_o] * ay[k_o])  # (pairs, j)
+    side_x = np.minimum(lo_x[ix_o] * ax[k_o], hi_x[ix_o] * ax[k_o])
+    keep = (2.0 * (side_y + side_x) <= rhs[k_o]).all(axis=1)
+    iy = np.concatenate([iy_a[inside], iy_o[keep]])
+    ix = np.concatenate([ix_a[inside], ix_o[keep]])
+    k = np.concatenate([k_a[inside], k_o[keep]])
     if not len(k):
         return False
+    order = np.argsort(iy * nx + ix, kind="stable")
+    iy, ix, k = iy[order], ix[order], k[order]
     tile = iy * nx + ix
     new = np.r_[True, tile[1:] != tile[:-1]]
     group, first = np.cumsum(new) - 1, np.flatnonzero(new)
     rank = np.arange(len(k)) - first[group]
-    # squared distances of a tile's pixels to a point, as one product: [1, qy, qx, |q|^2] @ basis
-    ly = np.repeat((np.arange(ty) + 0.5) / sigma_y, tx)
-    lx = np.tile((np.arange(tx) + 0.5) / sigma_x, ty)
-    basis = np.stack([ly**2 + lx**2, -2 * ly, -2 * lx, np.ones_like(ly)])  # (4, ty * tx)
     qy = py[k] - (y0 + iy) * (ty / sigma_y)
     qx = px[k] - (x0 + ix) * (tx / sigma_x)
     coef = np.stack([np.ones_like(qy), qy, qx, qy**2 + qx**2], axis=1)
+    basis = _basis(ty, tx, sigma_y, sigma_x)
     d2 = coef[first] @ basis  # (tiles with a candidate, ty * tx), from each tile's first candidate
-    for r in range(1, int(rank.max()) + 1):  # then the r-th candidate of every tile at once
-        sel = np.flatnonzero(rank == r)
-        d2[group[sel]] = np.minimum(d2[group[sel]], coef[sel] @ basis)
+    by_rank = np.argsort(rank, kind="stable")
+    bounds = np.searchsorted(rank[by_rank], np.arange(1, int(rank.max()) + 2))
+    coef, group = coef[by_rank], group[by_rank]
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):  # the r-th candidate of every tile at once
+        g = group[a:b]
+        d2[g] = np.minimum(d2[g], coef[a:b] @ basis)
     d2 = d2.astype(np.float32)
     d2[d2 > cut**2] = np.inf  # beyond the cutoff: exactly 0, whatever the tiling
     vals = np.zeros((ny * nx, ty * tx), dtype=np.float32)
