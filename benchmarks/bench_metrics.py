@@ -45,16 +45,19 @@ def reference(pred: np.ndarray, target: np.ndarray, fix: np.ndarray, base: np.nd
     return out
 
 
+FUNCTIONS = {
+    "kld": lambda p, q, fix, base: F.kld(p, q),
+    "cc": lambda p, q, fix, base: F.cc(p, q),
+    "nss": lambda p, q, fix, base: F.nss(p, fix),
+    "sim": lambda p, q, fix, base: F.sim(p, q),
+    "ig": lambda p, q, fix, base: F.information_gain(p, fix, base),
+    "auc": lambda p, q, fix, base: F.auc_judd(p, fix),
+}
+
+
 def batched(pred, target, fix, base) -> dict[str, torch.Tensor]:
     """All six metrics of the batch (B, H, W) with gazeattn.metrics.functional."""
-    return {
-        "kld": F.kld(pred, target),
-        "cc": F.cc(pred, target),
-        "nss": F.nss(pred, fix),
-        "sim": F.sim(pred, target),
-        "ig": F.information_gain(pred, fix, base),
-        "auc": F.auc_judd(pred, fix),
-    }
+    return {name: fn(pred, target, fix, base) for name, fn in FUNCTIONS.items()}
 
 
 def make_data(seed: int = 0):
@@ -75,11 +78,12 @@ def make_data(seed: int = 0):
 
 
 def best_of(fn, repeats: int = 3) -> float:
+    """Least CPU seconds of this (single-threaded) process over a few runs: fair on a shared machine."""
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
     return min(times)
 
 
@@ -91,28 +95,14 @@ def main() -> None:
     ref = [reference(pn[i], tn[i], fn[i], bn) for i in range(B)]
     t_ours = best_of(lambda: batched(pred, target, fix, base))
     t_ref = best_of(lambda: [reference(pn[i], tn[i], fn[i], bn) for i in range(B)], repeats=2)
-    print(f"saliency metrics, {B} maps of {H}x{W}, {N_FIX} fixations each, one thread")
-    for name in ours:
+    print(f"saliency metrics, {B} maps of {H}x{W}, {N_FIX} fixations each, one thread (CPU time)")
+    for name, fn_ in FUNCTIONS.items():
         diff = max(abs(float(ours[name][i]) - ref[i][name]) for i in range(B))
-        print(f"  {name:4s} max |batched - reference| = {diff:.2e}")
-    for name in ours:
-        t = best_of(lambda n=name: batched(pred, target, fix, base)[n] if False else _one(n, pred, target, fix, base))
-        print(f"  {name:4s} {t * 1e3:7.1f} ms")
+        t = best_of(lambda f=fn_: f(pred, target, fix, base))
+        print(f"  {name:4s} {t * 1e3:7.1f} ms   max |batched - reference| = {diff:.2e}")
     print(f"batched torch float32 : {B / t_ours:8.1f} maps/s ({t_ours * 1e3:.0f} ms)")
     print(f"per-image numpy f64   : {B / t_ref:8.1f} maps/s ({t_ref * 1e3:.0f} ms)")
     print(f"ratio (batched / loop): {t_ref / t_ours:8.2f}x")
-
-
-def _one(name, pred, target, fix, base):
-    fn = {
-        "kld": lambda: F.kld(pred, target),
-        "cc": lambda: F.cc(pred, target),
-        "nss": lambda: F.nss(pred, fix),
-        "sim": lambda: F.sim(pred, target),
-        "ig": lambda: F.information_gain(pred, fix, base),
-        "auc": lambda: F.auc_judd(pred, fix),
-    }[name]
-    return fn()
 
 
 if __name__ == "__main__":

@@ -141,7 +141,8 @@ def _sim(p: Tensor, q: Tensor) -> Tensor:
 
 def _minmax_sum_normalised(x: Tensor) -> Tensor:
     lo, scale, flat = _minmax_sum_normaliser(x)
-    return torch.where(flat, 1.0 / x.shape[1], (x - lo).mul_(scale))
+    out = (x - lo).mul_(scale)
+    return torch.where(flat, 1.0 / x.shape[1], out) if bool(flat.any()) else out
 
 
 def information_gain(pred: Tensor, fixations: Tensor, baseline: Tensor, eps: float = EPS) -> Tensor:
