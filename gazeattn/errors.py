@@ -12,3 +12,6 @@ class DataError(GazeattnError):
         self.path = str(path)
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")
+
+    def __reduce__(self):
+        return (type(self), (self.path, self.problem))  # picklable across process pools
