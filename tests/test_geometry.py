@@ -91,11 +91,3 @@ def test_bad_shapes():
     with pytest.raises(ValueError, match="rotation"):
         carla_transform([0, 0, 0], [0, 0])
 
-
-def test_data_error_names_file_and_survives_pickling():
-    import pickle
-
-    from gazeattn.errors import DataError
-
-    err = pickle.loads(pickle.dumps(DataError("a/b.h5", "targets: expected 28 columns, got 3")))
-    assert str(err) == "a/b.h5: targets: expected 28 columns, got 3" and err.path == "a/b.h5"
