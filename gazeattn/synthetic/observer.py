@@ -50,7 +50,7 @@ class _Target:
 class Observer:
     """A driver's eyes at `fps`; `look(world, frame, pose, K, ids)` gives the Glance of that frame."""
 
-    def __init__(self, rng: np.random.Generator, fps: float, blink_rate: float = 0.12, offview_rate: float = 0.025):
+    def __init__(self, rng: np.random.Generator, fps: float, blink_rate: float = 0.12, offview_rate: float = 0.02):
         self.rng = rng
         self.fps = fps
         self.blink_rate = blink_rate  # blinks per second (2-5 lost frames each)
