@@ -104,7 +104,7 @@ def _draw(out: np.ndarray, u: np.ndarray, v: np.ndarray, sigma_x: float, sigma_y
     inside = near_y[iy_a, k_a] + near_x[ix_a, k_a] <= cut**2
     # other tiles: point k can be a pixel's nearest only if it is nearer than the best point's farthest
     # pixel and within the cutoff, and, for every other point j, on its side of their bisector somewhere
-    # in the tile: min over the tile of 2 p.(P_j - P_k) <= |P_j|^2 - |P_k|^2 (a linear function: at a corner)
+    # in the tile: min over the tile of p.(P_j - P_k) <= (|P_j|^2 - |P_k|^2) / 2 (linear: at a corner)
     iy_o, ix_o = np.nonzero(~agree)
     near = near_y[iy_o] + near_x[ix_o]  # (other tiles, n)
     far = far_y[iy_o] + far_x[ix_o]
@@ -112,10 +112,10 @@ def _draw(out: np.ndarray, u: np.ndarray, v: np.ndarray, sigma_x: float, sigma_y
     iy_o, ix_o = iy_o[t_o], ix_o[t_o]
     ay, ax = py[None, :] - py[:, None], px[None, :] - px[:, None]  # (k, j)
     sq = px**2 + py**2
-    rhs = sq[None, :] - sq[:, None] + 1e-9 * (1.0 + sq[None, :] + sq[:, None])
-    side_y = np.minimum(lo_y[iy_o] * ay[k_o], hi_y[iy_o] * ay[k_o])  # (pairs, j)
-    side_x = np.minimum(lo_x[ix_o] * ax[k_o], hi_x[ix_o] * ax[k_o])
-    keep = (2.0 * (side_y + side_x) <= rhs[k_o]).all(axis=1)
+    half_rhs = 0.5 * (sq[None, :] - sq[:, None]) + 1e-9 * (1.0 + sq[None, :] + sq[:, None])
+    side_y = np.minimum(lo_y[:, :, None] * ay, hi_y[:, :, None] * ay)  # (ny, k, j)
+    side_x = np.minimum(lo_x[:, :, None] * ax, hi_x[:, :, None] * ax)  # (nx, k, j)
+    keep = (side_y[iy_o, k_o] + side_x[ix_o, k_o] <= half_rhs[k_o]).all(axis=1)
     iy = np.concatenate([iy_a[inside], iy_o[keep]])
     ix = np.concatenate([ix_a[inside], ix_o[keep]])
     k = np.concatenate([k_a[inside], k_o[keep]])
@@ -123,33 +123,52 @@ def _draw(out: np.ndarray, u: np.ndarray, v: np.ndarray, sigma_x: float, sigma_y
         return False
     order = np.argsort(iy * nx + ix, kind="stable")
     iy, ix, k = iy[order], ix[order], k[order]
-    tile = iy * nx + ix
-    new = np.r_[True, tile[1:] != tile[:-1]]
+    new = np.r_[True, (iy[1:] != iy[:-1]) | (ix[1:] != ix[:-1])]
     group, first = np.cumsum(new) - 1, np.flatnonzero(new)
     rank = np.arange(len(k)) - first[group]
+    # tiles by candidate count, most first: the r-th candidates of all the tiles that have one are then
+    # the first rows, and min-combining them is an operation on slices
+    by_count = np.argsort(-np.diff(np.r_[first, len(k)]), kind="stable")
+    place = np.empty_like(by_count)
+    place[by_count] = np.arange(len(by_count))
+    pairs = np.lexsort((place[group], rank))
+    iy, ix, k = iy[pairs], ix[pairs], k[pairs]
     qy = py[k] - (y0 + iy) * (ty / sigma_y)
     qx = px[k] - (x0 + ix) * (tx / sigma_x)
     coef = np.stack([np.ones_like(qy), qy, qx, qy**2 + qx**2], axis=1)
     basis = _basis(ty, tx, sigma_y, sigma_x)
-    d2 = coef[first] @ basis  # (tiles with a candidate, ty * tx), from each tile's first candidate
-    by_rank = np.argsort(rank, kind="stable")
-    bounds = np.searchsorted(rank[by_rank], np.arange(1, int(rank.max()) + 2))
-    coef, group = coef[by_rank], group[by_rank]
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):  # the r-th candidate of every tile at once
-        g = group[a:b]
-        d2[g] = np.minimum(d2[g], coef[a:b] @ basis)
-    d2 = d2.astype(np.float32)
-    d2[d2 > cut**2] = np.inf  # beyond the cutoff: exactly 0, whatever the tiling
-    vals = np.zeros((ny * nx, ty * tx), dtype=np.float32)
-    vals[tile[first]] = np.exp(d2 * np.float32(-0.5))
-    block = vals.reshape(ny, nx, ty, tx).transpose(0, 2, 1, 3).reshape(ny * ty, nx * tx)
+    bounds = np.r_[0, np.cumsum(np.bincount(rank))]
+    tiles = len(first)
+    d2 = coef[:tiles] @ basis  # (tiles, ty * tx): each tile's first candidate, then its r-th
+    for a, b in zip(bounds[1:-1], bounds[2:], strict=True):
+        np.minimum(d2[: b - a], coef[a:b] @ basis, out=d2[: b - a])
+    half = np.multiply(d2, -0.5, dtype=np.float32)
+    vals = np.exp(half)
+    vals *= half >= -0.5 * cut**2  # beyond the cutoff: exactly 0, whatever the tiling
     h, w = min(height, y1 * ty) - y0 * ty, min(width, x1 * tx) - x0 * tx
-    block = block[:h, :w]
-    mass = block.sum(dtype=np.float64)
+    rect = out[y0 * ty : y0 * ty + h, x0 * tx : x0 * tx + w]
+    if (h, w) == (ny * ty, nx * tx):
+        mass = float(vals.sum())
+        if not mass > 0:
+            return False
+        vals *= np.float32(1.0 / mass)
+        _tile_view(rect, ty, tx)[iy[:tiles], ix[:tiles]] = vals.reshape(tiles, ty, tx)
+        return True
+    # partial tiles at the image's edge: draw the whole tiles, then keep what is inside
+    canvas = np.zeros((ny * ty, nx * tx), dtype=np.float32)
+    _tile_view(canvas, ty, tx)[iy[:tiles], ix[:tiles]] = vals.reshape(tiles, ty, tx)
+    mass = float(canvas[:h, :w].sum())
     if not mass > 0:
         return False
-    np.multiply(block, np.float32(1.0 / mass), out=out[y0 * ty : y0 * ty + h, x0 * tx : x0 * tx + w])
+    np.multiply(canvas[:h, :w], np.float32(1.0 / mass), out=rect)
     return True
+
+
+def _tile_view(rect: np.ndarray, ty: int, tx: int) -> np.ndarray:
+    """Writeable view (ny, nx, ty, tx) of the tiles of a (ny * ty, nx * tx) array."""
+    s0, s1 = rect.strides
+    shape = (rect.shape[0] // ty, rect.shape[1] // tx, ty, tx)
+    return np.lib.stride_tricks.as_strided(rect, shape, (ty * s0, tx * s1, s0, s1), writeable=True)
 
 
 def _normalised_maps(uv, valid, height, width, sigma_x, sigma_y) -> tuple[np.ndarray, np.ndarray]:
