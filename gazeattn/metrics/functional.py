@@ -6,7 +6,8 @@ the choice only matters where the prediction is (almost) zero on ground-truth ma
 penalty at 16.1 nats with 1e-7 against 36.0 with 2.2e-16 (IG: 23.3 against 52 bits).
 Other choices, where the references are silent or differ:
 - kld normalises with an eps in the denominator as DR(eye)VE does (P = pred / (eps + sum)); MIT divides
-  by the plain sum. The difference is O(eps) for any map with mass.
+  by the plain sum. The difference is O(eps) for any map with mass. With eps, identical maps give about
+  -N eps (each pixel adds Q log(eps + Q / (eps + Q)) ~ -eps), not exactly 0.
 - A constant map has no spread: its z-scored NSS and its CC are 0 (pysaliency gives NaN); for SIM and IG
   its min-max scaling is taken as the uniform map (MIT gives NaN).
 - nss uses the population standard deviation (numpy / pysaliency); the MIT MATLAB code uses N - 1.
@@ -15,6 +16,11 @@ Other choices, where the references are silent or differ:
 All functions work in the input's floating dtype; reductions are per image over H x W. The work is
 memory-bound: each function makes few passes over the maps and runs over chunks of about CHUNK pixels,
 so its temporaries stay in cache (and are not fresh page-faulted allocations of the whole batch).
+Passes over the (B, H, W) data (reductions + elementwise ops + dot products; the NumPy loop of the same
+formulas makes about twice as many, in float64): kld 2 + 5 + 1, cc 2 + 2 + 3, nss 1 + 1 + 1, sim 5 + 5 + 0,
+information_gain 2 + 0 + 0 (min and sum of pred; the rest only at the fixated pixels), auc_judd one
+binary search of every pixel among its image's fixated values plus one histogram scatter; the
+fixation-based ones also read the bool fixation map once to find the fixated pixels.
 """
 
 from __future__ import annotations
