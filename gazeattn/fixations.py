@@ -7,9 +7,11 @@ the pixel that contains a point (floor of uv).
 
 Speed: Gaussians of one sigma combined by max equal exp(-D^2 / 2), D the (sigma-scaled) distance to the
 nearest point, so each pixel needs only the points that can be its nearest. A frame's map is cut into
-tiles; for each tile within reach only those candidate points are evaluated (vectorised over tiles and
-points), and a pixel farther than CUTOFF sigmas from every point is 0 (the value there is below
-exp(-8) = 3.4e-4 of the peak), so the cost follows the covered area, not points x pixels.
+tiles; a tile whose four corners share their nearest point lies in that point's (convex) Voronoi cell
+and needs only it; other tiles keep the points that pass a distance and a bisector test. Only those
+(tile, point) pairs are evaluated, vectorised over tiles and points, and a pixel farther than CUTOFF
+sigmas from every point is 0 (the value there is below exp(-8) = 3.4e-4 of the peak), so the cost
+follows the covered area, not points x pixels.
 """
 
 from __future__ import annotations
@@ -35,6 +37,13 @@ def _check_size(height, width) -> None:
 def _check_sigma(sigma) -> None:
     if not (np.isscalar(sigma) and np.isfinite(sigma) and float(sigma) > 0):
         raise ValueError(f"sigma: expected a positive finite number of pixels, got {sigma!r}")
+
+
+def _check_out_size(out_size) -> tuple[int, int]:
+    size = tuple(out_size) if isinstance(out_size, (tuple, list)) else ()
+    if len(size) != 2 or not all(isinstance(v, (int, np.integer)) and v > 0 for v in size):
+        raise ValueError(f"out_size: expected (height, width) of positive ints, got {out_size!r}")
+    return int(size[0]), int(size[1])
 
 
 def _check_points(uv, valid) -> tuple[np.ndarray, np.ndarray]:
@@ -247,8 +256,7 @@ def episode_fixation_maps(
     """
     _check_sigma(sigma)
     uv, valid = episode_gaze_uv(gaze_world, cam_to_world, K, width, height, window)
-    out_h, out_w = (height, width) if out_size is None else tuple(out_size)
-    _check_size(out_h, out_w)
+    out_h, out_w = (height, width) if out_size is None else _check_out_size(out_size)
     sx, sy = out_w / width, out_h / height
     uv = uv * np.array([sx, sy])
     return _normalised_maps(uv, valid, out_h, out_w, float(sigma) * sx, float(sigma) * sy)

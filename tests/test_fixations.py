@@ -180,6 +180,8 @@ def test_mean_fixation_map_skips_empty_frames():
         (lambda: episode_gaze_uv(np.zeros((4, 3)), np.zeros((3, 4, 4)), np.eye(3), 8, 8), "cam_to_world"),
         (lambda: episode_gaze_uv(np.zeros((4, 3)), np.zeros((4, 4, 4)), np.eye(3), 8, 8, window=-1), "window"),
         (lambda: episode_fixation_maps(np.zeros((4, 3)), np.zeros((4, 4, 4)), np.eye(3), 8, 8, -2.0), "sigma"),
+        (lambda: episode_fixation_maps(*_moving_episode(), 64, 64, 2.0, out_size=(16,)), "out_size"),
+        (lambda: episode_fixation_maps(*_moving_episode(), 64, 64, 2.0, out_size=(16, 0)), "out_size"),
         (lambda: mean_fixation_map(np.zeros((3, 4)), np.zeros(3, bool)), "maps"),
         (lambda: mean_fixation_map(np.zeros((3, 4, 4)), np.zeros(2, bool)), "empty"),
     ],
