@@ -246,6 +246,8 @@ def test_state_names_differ_between_metrics():
         (lambda p: NSS().update(p, p), "fixations"),
         (lambda p: InformationGain().update(p, p, fixations=p > 0.5), "baseline"),
         (lambda p: KLDivergence().update(p, p, valid=torch.ones(3, dtype=torch.bool)), "valid"),
+        (lambda p: KLDivergence().update(p, p[:1], valid=torch.tensor([True, False])), "target"),
+        (lambda p: NSS().update(p[0], p[0], fixations=p[0] > 0.5), "preds"),
     ],
 )
 def test_bad_input_names_the_argument(call, name):
@@ -263,3 +265,13 @@ def test_synced_states_give_the_mean_over_all_processes():
     rank.update(p[:4], q[:4])
     assert float(rank.compute()) == pytest.approx(float(F.cc(p, q).double().mean()), rel=1e-6)
     assert int(rank.cc_count) == 4
+
+
+def test_information_gain_with_a_baseline_per_image_and_masked_frames():
+    p = smooth_maps(batch=4, seed=17)
+    fix, base = fixations_like(p), smooth_maps(batch=4, seed=18)
+    valid = torch.tensor([False, True, True, False])
+    metric = InformationGain()
+    metric.update(p, p, fixations=fix, valid=valid, baseline=base)
+    want = F.information_gain(p, fix, base)[valid].double().mean()
+    assert float(metric.compute()) == pytest.approx(float(want), rel=1e-6)

@@ -51,6 +51,11 @@ class _ImageMean(Metric):
         for arg in self.needs:
             if given[arg] is None:
                 raise ValueError(f"{arg}: {type(self).__name__} needs it, got None")
+        if not isinstance(preds, Tensor) or preds.ndim != 3:
+            raise ValueError(f"preds: expected a tensor of shape (B, H, W), got {getattr(preds, 'shape', type(preds))}")
+        for arg, x in (("target", target), ("fixations", fixations)):
+            if x is not None and x.shape != preds.shape:
+                raise ValueError(f"{arg}: expected shape {tuple(preds.shape)} like preds, got {tuple(x.shape)}")
         keep = torch.ones(preds.shape[:1], dtype=torch.bool, device=preds.device)
         if valid is not None:
             if valid.shape != keep.shape:
@@ -58,9 +63,12 @@ class _ImageMean(Metric):
             keep = keep & valid.to(device=preds.device, dtype=torch.bool)
         if fixations is not None and "fixations" in self.needs:
             keep = keep & fixations.flatten(1).any(dim=1)
+        if not bool(keep.all()):  # score only the counted images
+            preds, target, fixations = (x[keep] if x is not None else None for x in (preds, target, fixations))
+            if baseline is not None and baseline.ndim == 3:
+                baseline = baseline[keep.to(baseline.device)]
         with torch.no_grad():
-            scores = self.score(preds, target, fixations, baseline)
-        scores = scores[keep]
+            scores = self.score(preds, target, fixations, baseline) if len(preds) else preds.new_zeros(0)
         setattr(self, f"{self.name}_sum", getattr(self, f"{self.name}_sum") + scores.double().sum())
         setattr(self, f"{self.name}_count", getattr(self, f"{self.name}_count") + scores.numel())
 
