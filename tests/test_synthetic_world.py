@@ -118,6 +118,19 @@ def test_expert_stops_behind_a_stopped_vehicle(town):
     assert leader_s - frames[-1].s == pytest.approx(7.5, abs=1.0)  # VEHICLE_GAP centre to centre
 
 
+def test_expert_stops_for_a_pedestrian_on_its_lane(town):
+    world = World(town, np.random.default_rng(3), 300.0, vehicles=0, pedestrians=1)
+    target = world.route.point(30.0)
+    peds = world.peds  # one person standing on the ego's lane, 30 m ahead
+    peds.start, peds.u, peds.t = target[None].copy(), np.array([[1.0, 0.0]]), np.zeros(1)
+    peds.lat, peds.speed, peds.crossing = np.zeros(1), np.zeros(1), np.array([True])
+    peds.length = np.array([1e9])
+    frames = drive(world, 120)
+    np.testing.assert_allclose(peds.positions()[0], target)
+    assert frames[-1].speed < 0.05 and frames[-1].reason == "pedestrian"
+    assert 30.0 - frames[-1].s == pytest.approx(5.5, abs=1.0)  # PEDESTRIAN_GAP before the person
+
+
 def test_steering_noise_changes_executed_controls_only(town):
     world = World(town, np.random.default_rng(2), 400.0, vehicles=0, pedestrians=0, noise_rate=0.5)
     frames = drive(world, 300)

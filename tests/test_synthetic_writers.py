@@ -46,7 +46,9 @@ def data(tmp_path_factory):
 def test_same_seed_same_bytes_and_another_seed_differs(data, tmp_path):
     root, summary = data
     assert summary["outputs_written"] == 5  # 2 recordings, 2 SeqTrain files, 1 SeqVal file
-    generate(tiny(tmp_path / "b"), progress=False)
+    cfg = tiny(tmp_path / "b")
+    cfg.workers = 2  # units are independent: the same bytes whatever the number of processes
+    generate(cfg, progress=False)
     a, b = digest(root), digest(tmp_path / "b")
     assert len(a) == 2 * (FRAMES + 2) + 3 and a == b
     generate(tiny(tmp_path / "c", seed=1, frames_per_file=20), progress=False)

@@ -181,7 +181,7 @@ class Pedestrians:
         lo, hi = ROAD_HALF + 0.8, self.length - ROAD_HALF - 0.8
         turn = walk & ((self.t < lo) | (self.t > hi))
         self.dir[turn] *= -1.0
-        self.t = np.clip(self.t, lo, hi)
+        self.t[walk] = np.clip(self.t, lo, hi)[walk]
         # crossing: move across towards the other sidewalk
         cross = self.crossing
         target = -self.side * (ROAD_HALF + SIDEWALK / 2)

@@ -23,7 +23,7 @@ __all__ = ["rng_for", "town", "RecordedFrame", "record_episode", "cil_targets", 
 
 # share of recordings that begin waiting at a red light: with short demo episodes this gives a share of
 # 'traffic' frames near the paper's (32.7%); the rest begin 15-60 m before an intersection
-RED_START = 0.35
+RED_START = 0.3
 HALF_WIDTH = 0.95  # half the ego's width (m), for the lane and sidewalk intersection columns
 KERB_OFFSET = ROAD_HALF - LANE  # lane centre to the centre line on the left, and to the kerb on the right
 
