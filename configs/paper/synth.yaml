@@ -7,7 +7,7 @@
 # CIL: the CoRL2017 layout and size (SeqTrain 3,289 files, SeqVal 374: half Town01, half Town02; 200 frames
 # at 10 fps), rgb 200x88 and rgb_hires 448x196 from the same camera; 20-40 cars and 120-200 pedestrians per
 # episode as in the paper; expert episodes of 500-3,000 m routes with steering noise.
-# Cost: about 15 ms per recording frame and 20 ms per CIL frame on one core: ~1 h + ~4 h of CPU, divided by
+# Cost: about 10-20 ms per recording frame and 15-25 ms per CIL frame on one core: ~1 h + ~4 h of CPU, divided by
 # the workers (a rerun skips what is done, so it can be stopped and resumed).
 out: data/paper
 seed: 0

@@ -167,6 +167,10 @@ class Pedestrians:
         """(N, 2) world positions."""
         return self.start + self.u * self.t[:, None] + right_of(self.u) * self.lat[:, None]
 
+    def on_road(self) -> np.ndarray:
+        """(K, 2) positions of the pedestrians on the carriageway or at its kerb: the only ones a lane can meet."""
+        return self.positions()[np.abs(self.lat) < ROAD_HALF + 0.5]
+
     def yaws(self) -> np.ndarray:
         """(N,) headings in radians (walking direction)."""
         d = np.where(self.crossing[:, None], right_of(self.u) * -np.sign(self.side)[:, None], self.u * self.dir[:, None])

@@ -99,7 +99,7 @@ class World:
         return {
             "light": red_light_stop(route, ego.s, ego.v, states),
             "vehicle": s_vehicle - VEHICLE_GAP,
-            "pedestrian": corridor_hit(route, ego.s, self.peds.positions(), 1.8, 15.0) - PEDESTRIAN_GAP,
+            "pedestrian": corridor_hit(route, ego.s, self.peds.on_road(), 1.8, 15.0) - PEDESTRIAN_GAP,
             "end": route.length - 1.0,
         }
 
@@ -133,7 +133,7 @@ class World:
                 self._executed, _ = ego.noisy(clean, h)
             ego.apply(self._executed, h)
             npc, _ = self.traffic.poses()
-            peds = self.peds.positions()
+            peds = self.peds.on_road()
             self.traffic.step(h, states, ego.pos, peds, self._blocker)
             self.peds.step(h, np.concatenate([ego.pos[None], npc]))
             self.t += h
