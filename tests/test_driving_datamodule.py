@@ -25,7 +25,7 @@ def _first_batch(root, input, split="val", batch_size=4, **kw):
     dm = DrivingDataModule(str(root), input=input, batch_size=batch_size, num_workers=0, **kw)
     dm.setup("fit")
     loader = dm.val_dataloader() if split == "val" else dm.train_dataloader()
-    return dm.on_after_batch_transfer(next(iter(loader)), 0)
+    return next(iter(loader))
 
 
 def _source(root, split="SeqVal", n=4):

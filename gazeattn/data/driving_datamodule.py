@@ -3,8 +3,7 @@
 `input` picks what the agent sees (the paper's five agents): `raw`; `hard` (I * F), `soft`
 (lam * I + (1 - lam) * I * F), `baseline` (I * G, G the gaze training set's mean fixation map), all by
 `gazeattn.masks`; `dual` gives both `image` (raw) and `image_masked` (hard). The attention sidecars
-(docs/attention.md) are read lazily like the frames. Batches follow docs/design.md (driving batch);
-images travel from the workers as uint8 and become floats in [0, 1] after the transfer to the device.
+(docs/attention.md) are read lazily like the frames. Batches follow docs/design.md (driving batch).
 """
 
 from __future__ import annotations
@@ -17,7 +16,7 @@ import cv2
 import numpy as np
 import torch
 from lightning.pytorch import LightningDataModule
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import DataLoader, Dataset, get_worker_info
 
 from gazeattn import masks
 from gazeattn.data.cil_hdf5 import CILFrames, CILIndex, H5Handles, index_split, open_h5
@@ -103,18 +102,41 @@ class Photometric:
         return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
 
 
-def _chw(image: np.ndarray) -> np.ndarray:
-    return image.transpose(2, 0, 1)  # a view: the copy happens once, when the batch is stacked
+def _batch_tensor(shape: tuple[int, ...]) -> torch.Tensor:
+    """An empty float32 tensor; in a DataLoader worker in shared memory (as default_collate does), so the
+    batch reaches the training process without another copy."""
+    if get_worker_info() is None:
+        return torch.empty(shape, dtype=torch.float32)
+    like = torch.empty(0, dtype=torch.float32)
+    storage = like._typed_storage()._new_shared(int(np.prod(shape)))
+    return like.new(storage).view(shape)
 
 
 def collate(samples: list[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:
-    """Stack samples of NumPy arrays into a batch of tensors (np.stack: much faster than torch.stack here)."""
-    return {key: torch.from_numpy(np.stack([s[key] for s in samples])) for key in samples[0]}
+    """Batch NumPy samples; (H, W, 3) uint8 images become (B, 3, H, W) float32 in [0, 1] (channels-last strides).
+
+    In the workers, with NumPy and one pass per image (scaled straight into the batch array): this keeps
+    the conversion out of the training process, and torch.stack of uint8 was ~20x slower here than
+    np.stack (benchmarks/bench_driving_loader.py). The (B, 3, H, W) tensor is a view of (B, H, W, 3)
+    memory, which convolutions take as it is.
+    """
+    batch = {}
+    for key, first in samples[0].items():
+        if first.dtype == np.uint8 and first.ndim == 3:
+            out = _batch_tensor((len(samples), *first.shape))
+            array = out.numpy()
+            for j, s in enumerate(samples):
+                np.multiply(s[key], np.float32(1.0 / 255.0), out=array[j], dtype=np.float32)
+            batch[key] = out.permute(0, 3, 1, 2)
+        else:
+            batch[key] = torch.from_numpy(np.stack([s[key] for s in samples]))
+    return batch
 
 
 class DrivingDataset(Dataset):
-    """Driving samples of the valid rows of an index, as NumPy arrays (batched by `collate`):
-    {image (3, 88, 200) uint8, speed (1,) float32, command () int64, target (4,) float32}."""
+    """Driving samples of the valid rows of an index, as NumPy arrays: {image (88, 200, 3) uint8 (the raw,
+    possibly augmented frame), attention (88, 200) for hard/soft/dual, speed (1,) float32, command () int64,
+    target (4,) float32}. `collate` batches them and applies the input's mask to the whole batch at once."""
 
     def __init__(self, index: CILIndex, input: Input = "raw", lam: float = 0.5,
                  attention: AttentionMaps | None = None, mean_map: np.ndarray | None = None,
@@ -135,20 +157,35 @@ class DrivingDataset(Dataset):
         rgb = self.frames.rgb(i)
         if self.augment is not None:
             rgb = self.augment(rgb)
-        sample = {"speed": self.index.speed[i : i + 1], "command": self.index.command[i], "target": self.index.target[i]}
-        if self.input == "raw":
-            sample["image"] = _chw(rgb)
-        elif self.input == "baseline":
-            sample["image"] = _chw(masks.baseline(rgb, self.mean_map))
-        else:
-            attention = self.attention.get(i)
-            if self.input == "soft":
-                sample["image"] = _chw(masks.soft(rgb, attention, self.lam))
-            elif self.input == "hard":
-                sample["image"] = _chw(masks.hard(rgb, attention))
-            else:
-                sample["image"], sample["image_masked"] = _chw(rgb), _chw(masks.hard(rgb, attention))
+        sample = {"image": rgb, "speed": self.index.speed[i : i + 1], "command": self.index.command[i],
+                  "target": self.index.target[i]}
+        if self.input in ("hard", "soft", "dual"):
+            sample["attention"] = self.attention.get(i)
         return sample
+
+    def _mask(self, image: np.ndarray, sample: dict[str, np.ndarray]) -> np.ndarray:
+        """The input's mask of one (H, W, 3) float image (gazeattn.masks)."""
+        if self.input == "baseline":
+            return masks.baseline(image, self.mean_map)
+        if self.input == "soft":
+            return masks.soft(image, sample["attention"], self.lam)
+        return masks.hard(image, sample["attention"])
+
+    def collate(self, samples: list[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:
+        """The driving batch (docs/design.md): images (B, 3, 88, 200) float in [0, 1], masked as `input` says.
+
+        Masks run per image in NumPy on the float batch (~4x less CPU here than torch on the whole batch).
+        """
+        batch = collate([{k: v for k, v in s.items() if k != "attention"} for s in samples])
+        if self.input == "raw":
+            return batch
+        raw = batch["image"].permute(0, 2, 3, 1).numpy()  # (B, H, W, 3) view of the batch memory
+        out = _batch_tensor(raw.shape)
+        masked = out.numpy()
+        for j, sample in enumerate(samples):
+            masked[j] = self._mask(raw[j], sample)
+        batch["image_masked" if self.input == "dual" else "image"] = out.permute(0, 3, 1, 2)
+        return batch
 
 
 class DrivingDataModule(LightningDataModule):
@@ -202,7 +239,8 @@ class DrivingDataModule(LightningDataModule):
     def _loader(self, name: str, shuffle: bool) -> DataLoader:
         workers = self.hparams.num_workers
         return DataLoader(self.datasets[name], batch_size=self.hparams.batch_size, shuffle=shuffle,
-                          num_workers=workers, persistent_workers=workers > 0, collate_fn=collate)
+                          num_workers=workers, persistent_workers=workers > 0,
+                          collate_fn=self.datasets[name].collate)
 
     def train_dataloader(self) -> DataLoader:
         return self._loader("train", shuffle=True)
@@ -213,9 +251,3 @@ class DrivingDataModule(LightningDataModule):
     def test_dataloader(self) -> DataLoader:
         return self._loader("test", shuffle=False)
 
-    def on_after_batch_transfer(self, batch: dict, dataloader_idx: int) -> dict:
-        """uint8 images (B, 3, 88, 200) -> float32 in [0, 1], on the device."""
-        for key in ("image", "image_masked"):
-            if key in batch and batch[key].dtype == torch.uint8:
-                batch[key] = batch[key].float().div_(255.0)
-        return batch
