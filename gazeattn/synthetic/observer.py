@@ -28,6 +28,10 @@ _DURATION = {
     "road": (0.5, 0.7), "turn": (0.45, 0.6), "vehicle": (0.45, 0.8), "light": (0.4, 0.7),
     "pedestrian": (0.5, 0.8), "distractor": (0.35, 0.8), "offview": (0.4, 0.6),
 }  # fmt: skip
+BLINK_RATE = 0.12  # blinks per second, 2-5 lost frames each: about 1.5% NaN rows
+# share of fixation choices that glance outside the camera's view (mirrors, side windows): with ~0.5 s
+# fixations this puts about 1.4% of frames outside the image, the paper's 1.36%
+OFFVIEW_RATE = 0.02
 _DISTRACTOR_KINDS = np.array([KINDS.index(k) for k in DISTRACTORS])
 
 
@@ -50,11 +54,11 @@ class _Target:
 class Observer:
     """A driver's eyes at `fps`; `look(world, frame, pose, K, ids)` gives the Glance of that frame."""
 
-    def __init__(self, rng: np.random.Generator, fps: float, blink_rate: float = 0.12, offview_rate: float = 0.02):
+    def __init__(self, rng: np.random.Generator, fps: float):
         self.rng = rng
         self.fps = fps
-        self.blink_rate = blink_rate  # blinks per second (2-5 lost frames each)
-        self.offview_rate = offview_rate  # share of fixation choices that glance outside the view
+        self.blink_rate = BLINK_RATE
+        self.offview_rate = OFFVIEW_RATE
         self.current: _Target | None = None
         self.left = 0
         self.blink = 0
