@@ -32,7 +32,7 @@ cil:
   fov: 90
   frames_per_file: 200
   chunk_files: 4
-  route_m: [250, 600]
+  route_m: [150, 350]
   noise_rate: 0.1
   train:
     - {town: Town01, files: 16}
