@@ -112,8 +112,8 @@ def test_random_crops_vary_and_match_the_target_crop(cache):
     raw = _raw(cache, "dreyeve_02")
     seen = set()
     torch.manual_seed(0)
-    for _ in range(20):
-        b = ds[0]  # t = 2
+    for epoch in range(20):
+        b = ds[epoch * len(ds)]  # t = 2; key epoch * len + 0 (EpochSampler keys): a crop drawn per key
         full = raw["rgb_full"][0:3].transpose(3, 0, 1, 2) / 255.0
         hits = [(y, x) for y in range(25) for x in range(25)
                 if np.allclose(full[:, :, y : y + 8, x : x + 8], b["rgb_crop"].numpy(), atol=1e-6)]  # fmt: skip

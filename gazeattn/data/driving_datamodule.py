@@ -20,6 +20,7 @@ from torch.utils.data import DataLoader, Dataset, get_worker_info
 
 from gazeattn import masks
 from gazeattn.data.cil_hdf5 import CILFrames, CILIndex, H5Handles, index_split, open_h5
+from gazeattn.data.resumable import ResumableTraining
 from gazeattn.errors import DataError
 
 Input = Literal["raw", "hard", "soft", "baseline", "dual"]
@@ -188,7 +189,7 @@ class DrivingDataset(Dataset):
         return batch
 
 
-class DrivingDataModule(LightningDataModule):
+class DrivingDataModule(ResumableTraining, LightningDataModule):
     """CoRL2017 driving data for the agents; validation is the test split (the paper evaluates on it)."""
 
     def __init__(
@@ -237,8 +238,9 @@ class DrivingDataModule(LightningDataModule):
                 self.datasets[name] = self.dataset(split, train)
 
     def _loader(self, name: str, shuffle: bool) -> DataLoader:
-        workers = self.hparams.num_workers
-        return DataLoader(self.datasets[name], batch_size=self.hparams.batch_size, shuffle=shuffle,
+        workers, dataset, batch = self.hparams.num_workers, self.datasets[name], self.hparams.batch_size
+        sampler = self.train_sampler(len(dataset), batch) if shuffle else None  # resumable order
+        return DataLoader(dataset, batch_size=batch, sampler=sampler,
                           num_workers=workers, persistent_workers=workers > 0,
                           collate_fn=self.datasets[name].collate)
 

@@ -13,6 +13,7 @@ from lightning.pytorch import LightningDataModule
 from torch.utils.data import DataLoader, Dataset
 
 from gazeattn.data.cache import EpisodeFile, read_index, read_mean_map
+from gazeattn.data.resumable import ResumableTraining, run_seed
 from gazeattn.errors import GazeattnError
 from gazeattn.fixations import fixation_points
 from gazeattn.vocab import COMMAND_INDEX
@@ -48,6 +49,7 @@ class GazeClips(Dataset):
         index = read_index(cache)
         self.clip_length, self.crop_size, self.domains = clip_length, crop_size, domains
         self.train, self.flip = train, flip if train else 0.0
+        self.seed = run_seed()
         self.full = tuple(index["full_size"])
         self.flow_scale = float(index["flow_scale"])
         self.files = [EpisodeFile(Path(cache) / index["episodes"][e]["file"]) for e in episodes]
@@ -64,19 +66,21 @@ class GazeClips(Dataset):
     def __len__(self) -> int:
         return len(self.samples)
 
-    def _box(self) -> tuple[int, int, int, int]:
+    def _box(self, g: torch.Generator) -> tuple[int, int, int, int]:
         (hf, wf), c = self.full, self.crop_size
         if self.train:
-            y, x = (int(torch.randint(0, n - c + 1, ())) for n in (hf, wf))
+            y, x = (int(torch.randint(0, n - c + 1, (), generator=g)) for n in (hf, wf))
         else:
             y, x = (hf - c) // 2, (wf - c) // 2
         return y, x, c, c
 
-    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
-        k, t, command, driving = (int(v) for v in self.samples[i])
+    def __getitem__(self, key: int) -> dict[str, torch.Tensor]:
+        """Sample `key % len` (an EpochSampler key `epoch * len + i`); its crop and flip are drawn from (seed, key)."""
+        k, t, command, driving = (int(v) for v in self.samples[key % len(self.samples)])
         f, a = self.files[k], t - self.clip_length + 1
-        y, x, h, w = self._box()
-        flip = self.flip > 0 and float(torch.rand(())) < self.flip
+        g = torch.Generator().manual_seed(self.seed * 1_000_003 + int(key))
+        y, x, h, w = self._box(g)
+        flip = self.flip > 0 and float(torch.rand((), generator=g)) < self.flip
         out: dict[str, np.ndarray] = {}
         for d in self.domains:
             coarse = f.decode(d, f.read(d, "coarse", a, t + 1))  # (T, H, W, C)
@@ -104,7 +108,7 @@ class GazeClips(Dataset):
         return batch
 
 
-class GazeDataModule(LightningDataModule):
+class GazeDataModule(ResumableTraining, LightningDataModule):
     """Train / val / test clips of a prepared gaze cache; train has random crops and horizontal flips.
 
     Args:
@@ -219,11 +223,11 @@ class GazeDataModule(LightningDataModule):
                 raise GazeattnError(f"{self.cache}: no training clips (episodes {self.episodes('train')})")
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
-        workers = self.hparams.num_workers
+        workers, dataset, batch = self.hparams.num_workers, self._dataset(split), self.hparams.batch_size
         return DataLoader(
-            self._dataset(split),
-            batch_size=self.hparams.batch_size,
-            shuffle=shuffle,
+            dataset,
+            batch_size=batch,
+            sampler=self.train_sampler(len(dataset), batch, keys=True) if shuffle else None,  # resumable order
             num_workers=workers,
             persistent_workers=workers > 0,
         )

@@ -17,6 +17,7 @@ import torch
 from lightning.pytorch import LightningModule
 from torch import Tensor, nn
 
+from gazeattn.data.resumable import reseed
 from gazeattn.metrics.control import CODEVILLA_WEIGHTS, TaskWeightedMAE, TaskWeightedMSE, task_weighted_mse
 from gazeattn.reports.table2 import write_row
 
@@ -57,6 +58,9 @@ class AgentTask(LightningModule):
         if stage == "fit" or self.seed is None:
             seed = os.environ.get("PL_GLOBAL_SEED")
             self.seed = int(seed) if seed is not None else None
+
+    def on_train_batch_start(self, batch: dict[str, Tensor], batch_idx: int) -> None:
+        reseed(self.global_step)  # dropout as a function of (seed, step): a resumed run repeats the masks
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
         loss = task_weighted_mse(self(batch), batch["target"], self.weights)

@@ -9,6 +9,7 @@ from lightning.pytorch import LightningModule
 from torch import nn
 from torchmetrics import MetricCollection, SumMetric
 
+from gazeattn.data.resumable import reseed
 from gazeattn.metrics.functional import EPS, kld
 from gazeattn.metrics.saliency import (
     NSS,
@@ -109,6 +110,9 @@ class SaliencyTask(LightningModule):
         if hasattr(self.model, "loss"):
             return self.model.loss(out, batch)
         return saliency_loss(out, batch, self.hparams.eps)
+
+    def on_train_batch_start(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
+        reseed(self.global_step)  # dropout as a function of (seed, step): a resumed run repeats the masks
 
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor | None:
         """The loss of one batch; None (the step is skipped) for a model with nothing to train (the mean map)."""
