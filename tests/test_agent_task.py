@@ -14,7 +14,7 @@ from gazeattn.cli import main
 from gazeattn.errors import DataError
 from gazeattn.metrics.control import CODEVILLA_WEIGHTS
 from gazeattn.reports.table2 import summarise, table2, write_row
-from gazeattn.tasks.agent import AgentTask
+from gazeattn.tasks.agent import AgentTask, write_curve_point
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -51,6 +51,13 @@ def test_step_decay_halves_the_lr():
     assert lrs == pytest.approx([1e-3, 1e-3, 5e-4, 5e-4, 2.5e-4])
     assert conf["lr_scheduler"]["interval"] == "step"
     assert isinstance(AgentTask(Fixed()).configure_optimizers(), torch.optim.Adam)
+
+
+def test_curve_points_replace_those_of_a_resumed_run(tmp_path):
+    path = tmp_path / "val_curve.csv"
+    for step, mae in ((50, 0.5), (100, 0.4), (150, 0.3), (100, 0.35), (150, 0.25)):  # resumed from step 50
+        write_curve_point(path, step, {"mse": 1.0, "mae": mae})
+    assert [(r["step"], r["mae"]) for r in _read(path)] == [("50", "0.5"), ("100", "0.35"), ("150", "0.25")]
 
 
 def _cli_args(config: str, root: Path, logs: Path) -> list[str]:

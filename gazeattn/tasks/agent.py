@@ -18,10 +18,24 @@ from lightning.pytorch import LightningModule
 from torch import Tensor, nn
 
 from gazeattn.data.resumable import reseed
+from gazeattn.io import atomic_path
 from gazeattn.metrics.control import CODEVILLA_WEIGHTS, TaskWeightedMAE, TaskWeightedMSE, task_weighted_mse
 from gazeattn.reports.table2 import write_row
 
 CURVE_FILE = "val_curve.csv"
+
+
+def write_curve_point(path: Path, step: int, results: dict[str, float]) -> None:
+    """Add the validation results at `step` to the curve CSV (atomically); rows from `step` on are
+    replaced, so a run resumed from an earlier checkpoint leaves no duplicate or stale points."""
+    rows = []
+    if path.exists():
+        with open(path, newline="") as f:
+            rows = [r for r in csv.DictReader(f) if int(r["step"]) < step]
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=["step", *results])
+        writer.writeheader()
+        writer.writerows([*rows, {"step": step, **results}])
 
 
 class AgentTask(LightningModule):
@@ -93,14 +107,7 @@ class AgentTask(LightningModule):
         self.log_dict({f"val/{k}": v for k, v in results.items() if k != "mae"})
         self.log("val/mae", results["mae"], prog_bar=True)
         if not self.trainer.sanity_checking and self.trainer.is_global_zero and self.trainer.log_dir:
-            path = Path(self.trainer.log_dir) / CURVE_FILE
-            path.parent.mkdir(parents=True, exist_ok=True)
-            new = not path.exists()
-            with open(path, "a", newline="") as f:
-                writer = csv.DictWriter(f, fieldnames=["step", *results])
-                if new:
-                    writer.writeheader()
-                writer.writerow({"step": self.global_step, **results})
+            write_curve_point(Path(self.trainer.log_dir) / CURVE_FILE, self.global_step, results)
 
     def on_test_epoch_end(self) -> None:
         results = self._results("test")
