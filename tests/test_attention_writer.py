@@ -15,7 +15,7 @@ from driving_helpers import write_cil_root
 from gazeattn.callbacks.attention_writer import write_sidecar
 from gazeattn.cli import main
 from gazeattn.data import cache as gaze_cache
-from gazeattn.data.driving_clips import DrivingClipsDataModule, SidecarSampler
+from gazeattn.data.driving_clips import ClipBatches, DrivingClipsDataModule, SidecarSampler
 from gazeattn.data.driving_datamodule import read_mean_map
 from gazeattn.flow import farneback
 from gazeattn.models.dreyeve import IntentionBranched, SaliencyBranch, model_class_name
@@ -123,10 +123,15 @@ def test_each_rank_gets_whole_files(setup):
     root, cache, _ = setup
     dm = DrivingClipsDataModule(str(root), str(cache), frames=4, num_workers=0)
     dm.setup("predict")
-    parts = [SidecarSampler(dm.dataset, 2, r).indices for r in range(2)]
-    assert sorted(parts[0] + parts[1]) == list(range(len(dm.dataset)))
-    files = [{int(dm.dataset.items[i, 2]) for i in part} for part in parts]
+    batches = ClipBatches(dm.dataset, batch_size=5)
+    # 12 rows per file in batches of at most 5 that never cross a file: 5, 5, 2 per file
+    assert [(b - a) for _, a, b in batches.batches] == [5, 5, 2] * 3
+    parts = [SidecarSampler(batches, 2, r).indices for r in range(2)]
+    assert sorted(parts[0] + parts[1]) == list(range(len(batches)))
+    files = [{batches.batches[j][0] for j in part} for part in parts]
     assert files == [{0, 2}, {1}]
+    batch = batches[1]
+    assert batch["row"].tolist() == [5, 6, 7, 8, 9] and batch["rgb_coarse"].shape == (5, 3, 4, 16, 16)
 
 
 def test_incomplete_sidecar_is_redone_and_float16_option(setup, tmp_path):

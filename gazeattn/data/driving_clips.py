@@ -21,7 +21,7 @@ import h5py
 import numpy as np
 import torch
 from lightning.pytorch import LightningDataModule
-from torch.utils.data import DataLoader, Dataset, DistributedSampler
+from torch.utils.data import DataLoader, Dataset, DistributedSampler, default_collate
 
 from gazeattn.data import cache as gaze_cache
 from gazeattn.data.cil_hdf5 import CILFrames, CILIndex, index_split
@@ -139,16 +139,40 @@ class DrivingClips(Dataset):
         return sample
 
 
-class SidecarSampler(DistributedSampler):
-    """Every item of this rank's sidecars, in order: rank r writes sidecars r, r + n, ... (whole files).
+class ClipBatches(Dataset):
+    """DrivingClips grouped into batches that never cross a file: batch j = rows [a, b) of one sidecar.
 
-    A DistributedSampler, so Lightning keeps it under DDP instead of splitting the items of one file.
+    Batches are items (the DataLoader runs with batch_size=None), so their composition does not depend
+    on how files are shared among ranks: one process and N processes compute bit-identical maps.
     """
 
-    def __init__(self, dataset: DrivingClips, num_replicas: int = 1, rank: int = 0) -> None:
-        super().__init__(dataset, num_replicas=num_replicas, rank=rank, shuffle=False)
-        mine = dataset.items[:, 2] % num_replicas == rank
-        self.indices = np.flatnonzero(mine).tolist()
+    def __init__(self, clips: DrivingClips, batch_size: int) -> None:
+        if batch_size < 1:
+            raise ValueError(f"batch_size: expected >= 1, got {batch_size}")
+        self.clips = clips
+        self.batches: list[tuple[int, int, int]] = []  # (sidecar, first item, end item)
+        sidecar = clips.items[:, 2]
+        starts = np.flatnonzero(np.r_[True, sidecar[1:] != sidecar[:-1]]) if len(sidecar) else np.zeros(0, int)
+        for a, b in zip(starts, [*starts[1:], len(sidecar)][: len(starts)], strict=True):
+            self.batches += [(int(sidecar[a]), k, min(k + batch_size, b)) for k in range(a, b, batch_size)]
+
+    def __len__(self) -> int:
+        return len(self.batches)
+
+    def __getitem__(self, j: int) -> dict[str, torch.Tensor]:
+        _, a, b = self.batches[j]
+        return default_collate([self.clips[k] for k in range(a, b)])
+
+
+class SidecarSampler(DistributedSampler):
+    """The batches of this rank's sidecars, in order: rank r writes sidecars r, r + n, ... (whole files).
+
+    A DistributedSampler, so Lightning keeps it under DDP instead of splitting the rows of one file.
+    """
+
+    def __init__(self, batches: ClipBatches, num_replicas: int = 1, rank: int = 0) -> None:
+        super().__init__(batches, num_replicas=num_replicas, rank=rank, shuffle=False)
+        self.indices = [j for j, (sidecar, _, _) in enumerate(batches.batches) if sidecar % num_replicas == rank]
 
     def __iter__(self):
         return iter(self.indices)
@@ -207,8 +231,8 @@ class DrivingClipsDataModule(LightningDataModule):
     def predict_dataloader(self) -> DataLoader:
         world = self.trainer.world_size if self.trainer is not None else 1
         rank = self.trainer.global_rank if self.trainer is not None else 0
-        sampler = SidecarSampler(self.dataset, num_replicas=world, rank=rank)
+        batches = ClipBatches(self.dataset, self.hparams.batch_size)
+        sampler = SidecarSampler(batches, num_replicas=world, rank=rank)
         workers = self.hparams.num_workers if len(sampler) else 0
-        return DataLoader(self.dataset, batch_size=self.hparams.batch_size, sampler=sampler,
-                          num_workers=workers, persistent_workers=False)
+        return DataLoader(batches, batch_size=None, sampler=sampler, num_workers=workers)
 
