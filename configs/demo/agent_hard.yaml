@@ -1,5 +1,6 @@
 # Hard agent: CIL on hard-masked frames, I * F (F the predicted attention map).
-# Demo size (CPU, minutes): width 1/8, batch 64, 300 steps, test-set validation every 50 steps.
+# Demo size (CPU, minutes): width 1/8, batch 64, 300 steps, test-set validation every 50 steps; one loader
+# worker keeps up (a batch loads in ~10-25 ms, a step takes ~50-115 ms) and leaves the 2 cores to training.
 # gazeattn fit --config <this> --seed_everything 1   (the paper averages three seeds); then
 # gazeattn test --config <this> --ckpt_path <log dir>/checkpoints/last.ckpt  -> table2_row.csv in the log dir
 seed_everything: 1
@@ -35,6 +36,6 @@ data:
     root: data/demo/corl2017
     input: hard
     batch_size: 64
-    num_workers: 2
+    num_workers: 1
     speed_factor: 25.0
     augment: false

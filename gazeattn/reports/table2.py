@@ -102,7 +102,8 @@ def markdown(table: Sequence[Mapping[str, object]]) -> str:
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for e in table:
         def pm(field: str, e=e) -> str:
-            return f"{e[f'{field}_mean']:.4f} ± {e[f'{field}_std']:.4f}"
+            mean, std = float(e[f"{field}_mean"]), float(e[f"{field}_std"])
+            return "n/a" if math.isnan(mean) else f"{mean:.4f} ± {std:.4f}"
 
         def rel(field: str, e=e) -> str:
             if raw is None or e is raw or not raw[f"{field}_mean"]:
