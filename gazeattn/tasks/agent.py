@@ -106,16 +106,18 @@ class AgentTask(LightningModule):
         results = self._results("val")
         self.log_dict({f"val/{k}": v for k, v in results.items() if k != "mae"})
         self.log("val/mae", results["mae"], prog_bar=True)
-        if not self.trainer.sanity_checking and self.trainer.is_global_zero and self.trainer.log_dir:
-            write_curve_point(Path(self.trainer.log_dir) / CURVE_FILE, self.global_step, results)
+        log_dir = self.trainer.log_dir  # a collective under DDP (broadcast): every rank asks
+        if not self.trainer.sanity_checking and self.trainer.is_global_zero and log_dir:
+            write_curve_point(Path(log_dir) / CURVE_FILE, self.global_step, results)
 
     def on_test_epoch_end(self) -> None:
         results = self._results("test")
         self.log_dict({f"test/{k}": v for k, v in results.items()})
-        if self.trainer.is_global_zero and self.trainer.log_dir:
+        log_dir = self.trainer.log_dir  # a collective under DDP (broadcast): every rank asks
+        if self.trainer.is_global_zero and log_dir:
             step = self.trained_steps if self.trained_steps is not None else self.global_step
             row = {"agent": self.hparams.agent, "seed": self.seed, "step": step, **results}
-            write_row(Path(self.trainer.log_dir), row)
+            write_row(Path(log_dir), row)
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint["seed"] = self.seed  # the training seed, for the Table II row of a later `gazeattn test`
