@@ -130,6 +130,7 @@ def demo(
     report: str = "reports/demo",
     data: str = "data/demo",
     only: list[str] | None = None,
+    threads: int | None = None,
 ) -> None:
     """Run the pipeline's stages in order (all, or those named in `only`), skipping complete ones.
 
@@ -139,7 +140,13 @@ def demo(
         report: folder of the report and its figures.
         data: folder of the generated data and caches.
         only: names of the stages to run (default: all).
+        threads: torch intra-op threads (default: torch's choice). Small models on a few cores train
+            several times faster with 1, since OpenMP threads spin while waiting for each other.
     """
+    if threads is not None:
+        import torch
+
+        torch.set_num_threads(threads)
     pipeline = Pipeline(Path(logs), {"logs": logs, "report": report, "data": data})
     names = [s.name for s in stages]
     for name in only or []:

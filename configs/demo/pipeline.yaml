@@ -4,6 +4,7 @@
 logs: lightning_logs/demo
 report: reports/demo
 data: data/demo
+threads: 1   # tiny models: one intra-op thread each is several times faster on 2 shared cores
 stages:
   # 1. the synthetic world: gaze recordings (Town01/Town02) and CoRL2017 expert data
   - name: synth
