@@ -30,9 +30,9 @@ def checkpoints(every: int) -> list[str]:
 
 
 def gaze_cache(root: Path) -> Path:
-    """A prepared cache of three DR(eye)VE-layout sequences (train 01, 02; test 40), 32 px full, 16 px coarse."""
+    """A prepared cache of three DR(eye)VE-layout sequences (train 01, 02; test 40: 16 and 8 clips of 4 frames)."""
     for seq in (1, 2, 40):
-        write_dreyeve(root / "dr", seq, n=10)
+        write_dreyeve(root / "dr", seq, n=11)
     cache = root / "cache"
     prepare(root=str(root / "dr"), cache=str(cache), reader="dreyeve", full_size=32, coarse_size=16, sigma=2.0,
             flow_scale=2.0)  # fmt: skip
@@ -122,3 +122,12 @@ def read_row(path: Path) -> dict[str, float]:
         except ValueError:
             continue
     return out
+
+
+def run_cli(command: str, args: list[str], processes: int = 1, timeout: float = 240.0) -> None:
+    """`python -m gazeattn <command> *args` in a subprocess; with processes > 1 under DDP on the CPU (gloo)."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT)])}
+    ddp = ["--trainer.strategy", "ddp", "--trainer.accelerator", "cpu", "--trainer.devices", str(processes)]
+    done = subprocess.run([sys.executable, "-m", "gazeattn", command, *args, *(ddp if processes > 1 else [])],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]

@@ -1,0 +1,83 @@
+"""DDP on the CPU (2 processes, gloo): fit and test of both tasks, and predict, agree with one process.
+
+How the data is split: Lightning wraps the training EpochSampler in a DistributedSampler without a shuffle of
+its own, so rank r takes positions r, r + 2, ... of the epoch's order; a DDP batch of B per rank is the
+single-process batch of 2B of the same epoch. Sizes here are multiples of 2B, so no rank pads its share.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import pytest
+import torch
+from driving_helpers import write_cil_root
+from reliability_helpers import agent_args, cil_root, gaze_cache, read_row, run_cli, saliency_args
+from test_attention_writer import SIZES as PREDICT_SIZES
+from test_attention_writer import _args as predict_args
+from test_attention_writer import _cache, _checkpoint
+
+from gazeattn.cli import main
+from gazeattn.models.dreyeve import IntentionBranched
+
+
+def _batch(args: list[str], size: int) -> list[str]:
+    return [*args, "--data.init_args.batch_size", str(size)]
+
+
+def test_saliency_fit_and_test_under_ddp_equal_one_process(tmp_path):
+    cache, logs = gaze_cache(tmp_path), tmp_path / "logs"
+    runs = logs / "demo_gaze" / "rgb_branch"
+    assert main(["fit", *_batch(saliency_args(cache, logs, steps=4, version="one"), 4)]) == 0
+    run_cli("fit", _batch(saliency_args(cache, logs, steps=4, version="ddp"), 2), processes=2)
+    ckpts = {v: runs / v / "checkpoints" / "last.ckpt" for v in ("one", "ddp")}
+    one, ddp = (torch.load(ckpts[v], weights_only=True) for v in ("one", "ddp"))
+    assert one["global_step"] == ddp["global_step"] == 4
+    # Adam's first steps move every weight by ~lr * sign(gradient): where a gradient is ~0 the rounding of the
+    # all-reduce flips that sign, so the weights are compared loosely and the test metrics closely
+    lr = one["optimizer_states"][0]["param_groups"][0]["lr"]
+    for key, value in one["state_dict"].items():
+        torch.testing.assert_close(ddp["state_dict"][key], value, rtol=0, atol=2 * 4 * lr + 1e-6, msg=key)
+
+    # `gazeattn test` of the saliency task under DDP is left out: it hangs in on_test_epoch_end (a collective
+    # one rank does not reach; docs/reliability.md), so both checkpoints are tested in one process
+    rows = {}
+    for version in ("one", "ddp"):
+        args = [*saliency_args(cache, logs, version=f"{version}_test"), "--ckpt_path", str(ckpts[version])]
+        assert main(["test", *args]) == 0
+        rows[version] = read_row(runs / f"{version}_test" / "table1_row.csv")
+    assert rows["one"]["frames"] == rows["ddp"]["frames"] == 8 and len(rows["one"]) > 10
+    for key, value in rows["one"].items():
+        assert rows["ddp"][key] == pytest.approx(value, rel=5e-2, abs=1e-3), key  # trained under DDP
+
+
+def test_agent_fit_and_test_under_ddp(tmp_path):
+    cil, logs = cil_root(tmp_path), tmp_path / "logs"
+    runs = logs / "agents" / "raw"
+    run_cli("fit", _batch(agent_args(cil, logs, steps=4, version="ddp"), 4), processes=2)
+    ddp = torch.load(runs / "ddp" / "checkpoints" / "last.ckpt", weights_only=True)
+    assert ddp["global_step"] == 4  # batch norm and dropout act per rank: weights are not those of one process
+
+    ckpt = str(runs / "ddp" / "checkpoints" / "last.ckpt")
+    assert main(["test", *agent_args(cil, logs, version="one_test"), "--ckpt_path", ckpt]) == 0
+    run_cli("test", [*agent_args(cil, logs, version="ddp_test"), "--ckpt_path", ckpt], processes=2)
+    a, b = (read_row(runs / v / "table2_row.csv") for v in ("one_test", "ddp_test"))
+    assert len(a) > 5 and a["step"] == b["step"] == 4
+    for key, value in a.items():
+        assert b[key] == pytest.approx(value, rel=1e-5, abs=1e-7), key
+
+
+def test_predict_under_ddp_writes_the_maps_of_one_process(tmp_path):
+    root = write_cil_root(tmp_path / "cil", train_files=2, val_files=1, rows=12, episode_rows=15, hires=(40, 60))
+    cache = _cache(tmp_path / "cache")
+    ckpt = _checkpoint(tmp_path / "gaze.ckpt", IntentionBranched(**PREDICT_SIZES))
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert main(predict_args(root, cache, ckpt, f"--data.init_args.attention_root={one}")) == 0
+    run_cli("predict", predict_args(root, cache, ckpt, f"--data.init_args.attention_root={two}")[1:], processes=2)
+    files = sorted(p.relative_to(one) for p in one.rglob("*.h5"))
+    assert len(files) == 4 and files == sorted(p.relative_to(two) for p in two.rglob("*.h5"))
+    for name in files:
+        with h5py.File(one / name, "r") as a, h5py.File(two / name, "r") as b:
+            key = "mean_map" if name == Path("mean_map.h5") else "attention"
+            assert (a[key][()] == b[key][()]).all(), name
