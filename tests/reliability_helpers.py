@@ -111,6 +111,23 @@ def fit_and_kill(args: list[str], checkpoint: Path, timeout: float = 120.0) -> N
     assert proc.returncode == -signal.SIGKILL
 
 
+def run_and_kill(command: str, args: list[str], outputs: Path, pattern: str, timeout: float = 120.0) -> list[Path]:
+    """Run `gazeattn <command> *args` in a subprocess, SIGKILL it once a file matching `pattern` is under
+    `outputs`; returns the files matching `pattern` at the kill (the run may have finished by then)."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT)])}
+    proc = subprocess.Popen([sys.executable, "-m", "gazeattn", command, *args], cwd=ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.monotonic() + timeout
+    try:
+        while not (found := sorted(outputs.glob(pattern))) and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.005)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert found, f"{command} wrote no {pattern} under {outputs} (rc {proc.returncode})"
+    return found
+
+
 def read_row(path: Path) -> dict[str, float]:
     """The numeric fields of a one-row CSV (table1_row.csv / table2_row.csv)."""
     with open(path, newline="") as f:

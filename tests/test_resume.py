@@ -1,14 +1,32 @@
-"""A `fit` killed with SIGKILL mid-epoch and resumed with `--ckpt_path last` ends where an uninterrupted run ends."""
+"""Killed with SIGKILL part way: `fit` resumed with `--ckpt_path last`, `prepare` and `predict` rerun, end as uninterrupted runs."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import h5py
+import numpy as np
 import pytest
 import torch
-from reliability_helpers import agent_args, cil_root, fit_and_kill, gaze_cache, read_row, saliency_args
+from driving_helpers import write_cil_root
+from gaze_data_helpers import write_dreyeve
+from reliability_helpers import (
+    agent_args,
+    cil_root,
+    fit_and_kill,
+    gaze_cache,
+    read_row,
+    run_and_kill,
+    saliency_args,
+)
+from test_attention_writer import SIZES as PREDICT_SIZES
+from test_attention_writer import _args as predict_args
+from test_attention_writer import _cache, _checkpoint
 
 from gazeattn.cli import main
+from gazeattn.data.prepare import prepare
+from gazeattn.data.resumable import EpochSampler, reseed
+from gazeattn.models.dreyeve import IntentionBranched
 
 TASKS = {
     # name: (data, arguments, log folder name, Table row file)
@@ -46,3 +64,91 @@ def test_killed_fit_resumes_to_the_same_weights_and_test_metrics(tmp_path, task)
     assert rows["whole"].keys() == rows["cut"].keys() and len(rows["whole"]) > 5
     for key, value in rows["whole"].items():
         assert rows["cut"][key] == pytest.approx(value, abs=1e-5), key
+
+
+def test_epoch_sampler_order_is_a_function_of_seed_and_epoch():
+    a, b = EpochSampler(10, seed=4), EpochSampler(10, seed=4)
+    first = list(a)  # epoch 0, then a counts on by itself (DDP's wrapper never calls set_epoch)
+    assert sorted(first) == list(range(10)) and first != list(range(10))
+    assert list(a) == EpochSampler(10, seed=4).order(1).tolist() != first
+    b.set_epoch(1)
+    assert list(b) == EpochSampler(10, seed=4).order(1).tolist()
+    assert list(EpochSampler(10, seed=5)) != first and len(a) == 10
+    c = EpochSampler(10, seed=4)
+    c.set_epoch(1)
+    c.skip(1, 4)  # a checkpoint after 2 batches of 2 in epoch 1
+    assert list(c) == b.order(1)[4:].tolist()
+    c.set_epoch(1)
+    assert len(list(c)) == 10  # skipped once only
+    keyed = EpochSampler(10, seed=4, keys=True)
+    keyed.set_epoch(3)
+    assert list(keyed) == (keyed.order(3) + 30).tolist()  # key = epoch * n + index
+
+
+def test_unshuffled_sampler_and_reseed():
+    assert list(EpochSampler(5, shuffle=False)) == [0, 1, 2, 3, 4]
+    reseed(7)
+    x = torch.rand(3)
+    torch.rand(5)
+    reseed(7)
+    assert torch.equal(torch.rand(3), x)
+    reseed(8)
+    assert not torch.equal(torch.rand(3), x)
+
+
+def _h5_contents(path: Path) -> dict:
+    with h5py.File(path, "r") as f:
+        return {k: (f[k][()], dict(f[k].attrs)) for k in f} | {"/": dict(f.attrs)}
+
+
+def _same_h5(a: Path, b: Path) -> None:
+    ca, cb = _h5_contents(a), _h5_contents(b)
+    assert ca.keys() == cb.keys(), a.name
+    for key in ca:
+        if key == "/":
+            assert ca[key].keys() == cb[key].keys()
+            continue
+        np.testing.assert_array_equal(ca[key][0], cb[key][0], err_msg=f"{a.name}:{key}")
+        assert ca[key][1].keys() == cb[key][1].keys()
+
+
+def test_prepare_killed_midway_finishes_only_what_is_missing(tmp_path):
+    for seq in (1, 2, 3, 4, 5, 6, 40):
+        write_dreyeve(tmp_path / "dr", seq, n=40, width=64, height=48)
+    opts = {"reader": "dreyeve", "full_size": 32, "coarse_size": 16, "sigma": 2.0, "flow_scale": 2.0}
+    prepare(root=str(tmp_path / "dr"), cache=str(tmp_path / "whole"), **opts)
+    cut = tmp_path / "cut"
+    args = ["--root", str(tmp_path / "dr"), "--cache", str(cut), *(f"--{k}={v}" for k, v in opts.items())]
+    done = run_and_kill("prepare", args, cut / "episodes", "dreyeve_*.h5")
+    assert len(done) < 7 and not (cut / "index.json").exists()  # killed part way (a poll every 5 ms)
+    for path in done:  # whatever has its final name is complete
+        _same_h5(path, tmp_path / "whole" / "episodes" / path.name)
+    stamps = {p.name: p.stat().st_mtime_ns for p in done}
+    prepare(root=str(cut.parent / "dr"), cache=str(cut), **opts)
+    names = sorted(p.name for p in (tmp_path / "whole" / "episodes").iterdir())
+    assert sorted(p.name for p in (cut / "episodes").iterdir()) == names and len(names) == 7  # no temp left
+    for name in names:
+        _same_h5(cut / "episodes" / name, tmp_path / "whole" / "episodes" / name)
+    assert {n: (cut / "episodes" / n).stat().st_mtime_ns for n in stamps} == stamps  # not redone
+    for name in ("index.json", "mean_map.h5", "summary.json"):  # byte for byte
+        assert (cut / name).read_bytes() == (tmp_path / "whole" / name).read_bytes(), name
+
+
+def test_predict_killed_midway_finishes_only_what_is_missing(tmp_path):
+    root = write_cil_root(tmp_path / "cil", train_files=6, val_files=2, rows=12, episode_rows=15, hires=(40, 60))
+    cache = _cache(tmp_path / "cache")
+    ckpt = _checkpoint(tmp_path / "gaze.ckpt", IntentionBranched(**PREDICT_SIZES))
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    assert main(predict_args(root, cache, ckpt, f"--data.init_args.attention_root={whole}")) == 0
+    args = predict_args(root, cache, ckpt, f"--data.init_args.attention_root={cut}")
+    done = run_and_kill("predict", args[1:], cut, "Seq*/data_*.h5")
+    assert len(done) < 8  # killed part way
+    for path in done:  # a sidecar under its final name is whole and the uninterrupted run's bytes
+        assert path.read_bytes() == (whole / path.relative_to(cut)).read_bytes(), path
+    stamps = {p: p.stat().st_mtime_ns for p in done}
+    assert main(args) == 0
+    files = sorted(p.relative_to(whole) for p in whole.rglob("*") if p.is_file())
+    assert len(files) == 9 and sorted(p.relative_to(cut) for p in cut.rglob("*") if p.is_file()) == files
+    for name in files:
+        assert (cut / name).read_bytes() == (whole / name).read_bytes(), name
+    assert {p: p.stat().st_mtime_ns for p in done} == stamps  # the files of the killed run were kept

@@ -46,7 +46,7 @@ class EpochSampler(Sampler[int]):
         self._skip: tuple[int, int] | None = None
 
     def set_epoch(self, epoch: int) -> None:
-        """Called by Lightning at the start of each epoch."""
+        """Called by Lightning at the start of each epoch (not under DDP, where it wraps this sampler)."""
         self.epoch = epoch
 
     def skip(self, epoch: int, samples: int) -> None:
@@ -64,10 +64,12 @@ class EpochSampler(Sampler[int]):
         return self.n  # the full epoch: Lightning counts the skipped batches as already fetched
 
     def __iter__(self) -> Iterator[int]:
-        start = self._skip[1] if self._skip is not None and self._skip[0] == self.epoch else 0
+        epoch = self.epoch
+        self.epoch += 1  # the next pass is the next epoch unless set_epoch says otherwise (DDP's wrapper does not)
+        start = self._skip[1] if self._skip is not None and self._skip[0] == epoch else 0
         self._skip = None
-        order = self.order(self.epoch)[start:]
-        return iter((order + self.epoch * self.n if self.keys else order).tolist())
+        order = self.order(epoch)[start:]
+        return iter((order + epoch * self.n if self.keys else order).tolist())
 
 
 class ResumableTraining:
