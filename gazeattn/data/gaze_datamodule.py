@@ -14,7 +14,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from gazeattn.data.cache import EpisodeFile, read_index, read_mean_map
 from gazeattn.data.resumable import ResumableTraining, run_seed
-from gazeattn.errors import GazeattnError
+from gazeattn.errors import DataError, GazeattnError
 from gazeattn.fixations import fixation_points
 from gazeattn.vocab import COMMAND_INDEX
 
@@ -55,8 +55,11 @@ class GazeClips(Dataset):
         self.files = [EpisodeFile(Path(cache) / index["episodes"][e]["file"]) for e in episodes]
         samples = []
         for k, f in enumerate(self.files):
-            with h5py.File(f.path, "r") as h5:  # closed again at once: no handle crosses a fork
-                empty, command, driving = (h5[name][()] for name in ("empty", "command", "driving"))
+            try:
+                with h5py.File(f.path, "r") as h5:  # closed again at once: no handle crosses a fork
+                    empty, command, driving = (h5[name][()] for name in ("empty", "command", "driving"))
+            except OSError as err:  # truncated or not HDF5 (rerun `gazeattn prepare` to redo it)
+                raise DataError(f.path, f"not a readable HDF5 file ({err})") from None
             t = np.arange(clip_length - 1, len(empty), stride)
             t = t[~empty[t]]  # empty frames are never targets
             samples.append(np.stack([np.full(len(t), k), t, command[t], driving[t]], axis=1))
