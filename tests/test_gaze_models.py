@@ -26,7 +26,8 @@ def _models() -> dict[str, torch.nn.Module]:
         "flow_branch": SaliencyBranch("flow", **DEMO),
         "multi": MultiBranch(**DEMO),
         "intention": IntentionBranched(**DEMO),
-        "mlnet": MLNet(full_size=64, width=0.125),
+        "mlnet": MLNet(full_size=64, width=0.125, objective="mlnet"),
+        "mlnet_kld": MLNet(full_size=64, width=0.125),
         "rmdn": RMDN(**SIZES, hidden=16),
         "deepgaze": DeepGaze(full_size=64, width=0.125),
         "mean_map": MeanMap(full_size=64),
@@ -73,7 +74,7 @@ def test_saliency_branch_overfits_one_batch(domain):
 
 
 @pytest.mark.parametrize(
-    ("name", "lr"), [("mlnet", 3e-3), ("rmdn", 3e-3), ("deepgaze", 1e-3)]
+    ("name", "lr"), [("mlnet", 3e-3), ("mlnet_kld", 3e-3), ("rmdn", 3e-3), ("deepgaze", 1e-3)]
 )  # fmt: skip
 def test_baselines_overfit_one_batch_with_their_own_loss(name, lr):
     torch.manual_seed(0)
@@ -84,7 +85,7 @@ def test_baselines_overfit_one_batch_with_their_own_loss(name, lr):
     assert last < first
     if name == "mlnet":  # its loss compares max-scaled maps; only the loss itself is asked to halve
         assert last < 0.5 * first
-    else:  # NLL / cross-entropy: compare the KL they minimise up to a constant
+    else:  # KL, NLL or cross-entropy: compare the KL they minimise (up to a constant)
         assert float(kld(model(batch)["full"], batch["target"]).mean()) < 0.5 * kld0
 
 
@@ -128,6 +129,8 @@ def test_wrong_sizes_and_domain_are_refused():
         SaliencyBranch("depth", **DEMO)
     with pytest.raises(ValueError, match="full_size"):
         SaliencyBranch("rgb", **{**DEMO, "full_size": 60})
+    with pytest.raises(ValueError, match="objective"):
+        MLNet(full_size=64, objective="mse")
 
 
 def test_width_scales_channels():
@@ -268,7 +271,7 @@ def test_mixture_density_matches_the_bivariate_normal_and_integrates_to_one():
 
 
 def test_mlnet_loss_by_hand():
-    model = MLNet(full_size=64, width=0.125)
+    model = MLNet(full_size=64, width=0.125, objective="mlnet")
     target = torch.zeros(1, 2, 2)
     target[0, 0, 0] = 2.0  # y = [[1, 0], [0, 0]] after max scaling
     pred = torch.tensor([[[1.0, 1.0], [0.0, 0.5]]])  # p / max p = same

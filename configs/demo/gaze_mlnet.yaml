@@ -1,4 +1,5 @@
-# MLNet baseline (Table I), trained from scratch with its own loss (no pretrained VGG weights here).
+# MLNet baseline (Table I), trained from scratch (no pretrained VGG weights here) with the KL loss:
+# objective: mlnet (MLNet's own loss) collapses to an all-zero map from scratch (see gazeattn/models/mlnet.py).
 # Demo size (CPU, minutes): 4-frame clips, 64x64 full / 32x32 coarse and crop, width 1/8, 400 steps.
 # gazeattn fit --config configs/demo/gaze_mlnet.yaml; then
 # gazeattn test --config configs/demo/gaze_mlnet.yaml --ckpt_path <log dir>/checkpoints/last.ckpt -> table1_row.csv there

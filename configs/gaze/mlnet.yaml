@@ -1,4 +1,5 @@
-# MLNet baseline (Table I), trained from scratch with its own loss (no pretrained VGG weights here).
+# MLNet baseline (Table I), trained from scratch (no pretrained VGG weights here) with the KL loss:
+# objective: mlnet (MLNet's own loss) collapses to an all-zero map from scratch (see gazeattn/models/mlnet.py).
 # Paper size: 16-frame clips, 448x448 full / 112x112 coarse and crop, full widths, batch 16, Adam 1e-4,
 # ReduceLROnPlateau(0.5, patience 5, min 1e-6) on val/kld (DR(eye)VE's schedule).
 # gazeattn fit --config configs/gaze/mlnet.yaml; then

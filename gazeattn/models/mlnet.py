@@ -9,6 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from gazeattn.metrics.functional import kld
 from gazeattn.models.c3d import saliency_head, scaled
 
 
@@ -26,11 +27,23 @@ class MLNet(nn.Module):
     VGG-16 conv1-conv5 with pool4 at stride 1 (features at 1/8); conv3, conv4 and conv5 features
     concatenated (1280 channels at width 1), dropout 0.5, 3x3 conv 64 + ReLU, 1x1 conv 1 + ReLU, times a
     learned non-negative `prior_size` x `prior_size` prior upsampled bilinearly; the map is upsampled to Hf.
-    Trained by its own loss (`loss`), as in the MLNet paper.
+    `objective` picks the training loss (`loss`): "kld" (the default: the DR(eye)VE KL, as for every other
+    model here) or "mlnet", the MLNet paper's loss. Trained from scratch, the MLNet loss drives the ReLU
+    output to an all-zero map, which it cannot leave (measured on the demo: test KLD 10.3, CC 0).
     """
 
-    def __init__(self, full_size: int = 448, width: float = 1.0, prior_size: int = 6, dropout: float = 0.5):
+    def __init__(
+        self,
+        full_size: int = 448,
+        width: float = 1.0,
+        prior_size: int = 6,
+        dropout: float = 0.5,
+        objective: str = "kld",
+    ):
         super().__init__()
+        if objective not in ("kld", "mlnet"):
+            raise ValueError(f"objective: expected 'kld' or 'mlnet', got {objective!r}")
+        self.objective = objective
         if full_size < 8 or full_size % 8:
             raise ValueError(f"full_size: MLNet needs a size divisible by 8, got {full_size}")
         c1, c2, c3, c4 = (scaled(c, width) for c in (64, 128, 256, 512))
@@ -71,7 +84,9 @@ class MLNet(nn.Module):
         return {"full": full.squeeze(1)}
 
     def loss(self, out: Mapping[str, torch.Tensor], batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        """MLNet's loss: mean(((p / max p) - y)^2 / (1 - y + 0.1)), y the target scaled to max 1."""
+        """The training loss: mean KL(target || full), or MLNet's mean(((p / max p) - y)^2 / (1 - y + 0.1))."""
+        if self.objective == "kld":
+            return kld(out["full"], batch["target"]).mean()
         p = out["full"]
         y = batch["target"]
         p = p / (p.amax(dim=(-2, -1), keepdim=True) + 1e-7)
