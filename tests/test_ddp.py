@@ -40,15 +40,17 @@ def test_saliency_fit_and_test_under_ddp_equal_one_process(tmp_path):
     for key, value in one["state_dict"].items():
         torch.testing.assert_close(ddp["state_dict"][key], value, rtol=0, atol=2 * 4 * lr + 1e-6, msg=key)
 
-    # `gazeattn test` of the saliency task under DDP is left out: it hangs in on_test_epoch_end (a collective
-    # one rank does not reach; docs/reliability.md), so both checkpoints are tested in one process
     rows = {}
-    for version in ("one", "ddp"):
-        args = [*saliency_args(cache, logs, version=f"{version}_test"), "--ckpt_path", str(ckpts[version])]
-        assert main(["test", *args]) == 0
+    for version, ckpt, processes in (("one", "one", 1), ("ddp", "ddp", 1), ("one_ddp", "one", 2)):
+        args = [*saliency_args(cache, logs, version=f"{version}_test"), "--ckpt_path", str(ckpts[ckpt])]
+        if processes == 1:
+            assert main(["test", *args]) == 0
+        else:
+            run_cli("test", args, processes=processes, timeout=120)
         rows[version] = read_row(runs / f"{version}_test" / "table1_row.csv")
-    assert rows["one"]["frames"] == rows["ddp"]["frames"] == 8 and len(rows["one"]) > 10
+    assert rows["one"]["frames"] == rows["one_ddp"]["frames"] == 8 and len(rows["one"]) > 10  # 4 per rank
     for key, value in rows["one"].items():
+        assert rows["one_ddp"][key] == pytest.approx(value, rel=1e-5, abs=1e-6), key  # the same model
         assert rows["ddp"][key] == pytest.approx(value, rel=5e-2, abs=1e-3), key  # trained under DDP
 
 

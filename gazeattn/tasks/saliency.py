@@ -167,8 +167,9 @@ class SaliencyTask(LightningModule):
         row["driving_frames"] = int(self.frames["driving"].compute())
         for metric in self.frames.values():
             metric.reset()
-        if self.trainer.is_global_zero and self.trainer.log_dir is not None:
-            write_row(self.trainer.log_dir, row)
+        log_dir = self.trainer.log_dir  # a collective under DDP (broadcast): every rank asks, or rank 0 hangs
+        if self.trainer.is_global_zero and log_dir is not None:
+            write_row(log_dir, row)
 
     def predict_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         """Batch dict -> (B, Hf, Wf) predicted maps."""
