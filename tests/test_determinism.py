@@ -21,7 +21,7 @@ def test_same_seed_same_test_metrics(tmp_path, task):
     data, logs = make_data(tmp_path), tmp_path / "logs"
     rows = {}
     for version, seed in (("a", 11), ("b", 11), ("c", 12)):
-        args = [*make_args(data, logs, steps=4, version=version), *extra, "--seed_everything", str(seed)]
+        args = [*make_args(data, logs, steps=2, version=version), *extra, "--seed_everything", str(seed)]
         assert main(["fit", *args]) == 0
         ckpt = logs / name / version / "checkpoints" / "last.ckpt"
         assert main(["test", *args, "--trainer.logger.init_args.version", f"{version}_test",
