@@ -9,6 +9,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from gazeattn.callbacks.test_examples import EXAMPLES_FILE
 from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
 from gazeattn.reports import figures
@@ -17,8 +18,6 @@ from gazeattn.reports.table1 import table1 as write_table1
 from gazeattn.reports.table2 import collect, summarise
 from gazeattn.reports.table2 import table2 as write_table2
 from gazeattn.tasks.agent import CURVE_FILE
-
-EXAMPLES_FILE = "test_examples.h5"  # written by SaliencyTask at test time: frames, predicted, ground_truth
 
 
 def read_curve(run: Path, column: str) -> list[tuple[int, float]]:
@@ -40,11 +39,16 @@ def _mask_example(cil_root: Path, split: str, frame: int) -> tuple[np.ndarray, n
     files = sorted((cil_root / split).glob("data_*.h5"))
     if not files:
         raise DataError(cil_root / split, "no data_*.h5 files")
-    per_file = 200
-    source = files[min(frame // per_file, len(files) - 1)]
-    row = frame % per_file
-    with h5py.File(source, "r") as f:
-        image = f["rgb"][row]
+    for source in files:  # the frame-th row of the split, counting across its files
+        with h5py.File(source, "r") as f:
+            rows = len(f["rgb"])
+            if frame < rows:
+                image = f["rgb"][frame]
+                break
+        frame -= rows
+    else:
+        raise DataError(cil_root / split, "mask_frame: the split has fewer frames than asked")
+    row = frame
     sidecar = cil_root / "attention" / split / source.name
     with h5py.File(sidecar, "r") as f:
         attention = f["attention"][row].astype(np.float32)
@@ -68,7 +72,7 @@ def _fmt_change(new: float, old: float) -> str:
 def findings(gaze: dict[str, dict], agents: dict[str, dict]) -> list[str]:
     """The paper's claims, checked against the measured numbers (reported as measured, whatever they are)."""
     lines = []
-    ib, plain, mean = gaze.get("Intention-Branched DR(eye)VE"), gaze.get("DR(eye)VE"), gaze.get("Mean map")
+    ib, plain, mean = gaze.get("Intention-Branched DR(eye)VE"), gaze.get("DR(eye)VE"), gaze.get("Mean fixation map")
     if ib and plain:
         better = ib["kld"] < plain["kld"] and ib["cc"] > plain["cc"]
         lines.append(f"Intention-branched vs plain DR(eye)VE (all frames): KLD {ib['kld']:.3f} vs {plain['kld']:.3f}, "

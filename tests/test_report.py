@@ -1,0 +1,89 @@
+"""The report: tables, figures and claims from the files the runs wrote; the Figure 5 examples callback."""
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import h5py
+import numpy as np
+import pytest
+import torch
+from driving_helpers import write_attention, write_cil_root, write_mean_map
+
+from gazeattn.callbacks.test_examples import EXAMPLES_FILE, SaliencyTestExamples
+from gazeattn.errors import DataError
+from gazeattn.reports import report as report_module
+from gazeattn.reports.figures import overlay
+from gazeattn.reports.table1 import write_row as write_table1_row
+from gazeattn.reports.table2 import write_row as write_table2_row
+from gazeattn.tasks.agent import CURVE_FILE
+
+GAZE = {"gaze/mean": ("Mean fixation map", 1.30, 0.50), "gaze/plain": ("DR(eye)VE", 1.00, 0.60),
+        "gaze/ib": ("Intention-Branched DR(eye)VE", 0.90, 0.65)}
+AGENT_MAE = {"raw": 0.020, "dual": 0.015}
+
+
+def _runs(logs: Path) -> None:
+    for run, (name, kld, cc) in GAZE.items():
+        write_table1_row(logs / run, {"model": name, "kld": kld, "cc": cc, "kld_driving": kld - 0.1,
+                                      "cc_driving": cc + 0.05})
+    for agent, mae in AGENT_MAE.items():
+        for seed in (1, 2):
+            run = logs / f"agents/{agent}/seed{seed}"
+            value = mae + 0.001 * seed
+            write_table2_row(run, {"agent": agent, "seed": seed, "step": 20, "mse": 2 * value, "mae": value})
+            # step 20 logged twice (a resumed run): the last value wins
+            (run / CURVE_FILE).write_text(f"step,mse,mae\n10,0.1,0.05\n20,9,9\n20,{2 * value},{value}\n")
+
+
+def _examples_callback_output(folder: Path) -> None:
+    cb = SaliencyTestExamples(num_examples=2, every=1)
+    trainer = SimpleNamespace(is_global_zero=True, log_dir=str(folder))
+    cb.on_test_epoch_start(trainer, None)
+    for i in range(3):
+        batch = {"rgb_last": torch.full((2, 3, 8, 8), 0.5), "target": torch.rand(2, 8, 8),
+                 "driving": torch.tensor([False, True])}
+        cb.on_test_batch_end(trainer, None, {"full": torch.rand(2, 8, 8) + i}, batch, i)
+    cb.on_test_end(trainer, None)
+
+
+def test_examples_callback_keeps_driving_frames_first(tmp_path):
+    _examples_callback_output(tmp_path)
+    with h5py.File(tmp_path / EXAMPLES_FILE) as f:
+        assert f["frames"].shape == (2, 8, 8, 3) and f["frames"].dtype == np.uint8
+        assert int(f["frames"][0, 0, 0, 0]) == 128  # 0.5 * 255 rounded
+        assert f["predicted"].shape == f["ground_truth"].shape == (2, 8, 8)
+        assert f["predicted"][1].min() >= 1.0  # the second kept batch (i = 1)
+
+
+def test_report_writes_tables_figures_and_checks_the_claims(tmp_path):
+    logs, cil = tmp_path / "logs", tmp_path / "corl"
+    _runs(logs)
+    write_cil_root(cil, train_files=1, val_files=2, rows=20)
+    write_attention(cil, "SeqVal")
+    write_mean_map(cil)
+    _examples_callback_output(logs / "gaze/ib")
+    path = report_module.report(gaze_runs=list(GAZE), agents=["raw", "dual"], seeds=[1, 2], logs=logs,
+                                out=tmp_path / "out", examples_run="gaze/ib", cil_root=cil, mask_frame=25)
+    text = path.read_text()
+    for name in ("fig4_masks.png", "fig5_predictions.png", "fig7_test_mae.png", "table1.md", "table2.csv"):
+        assert (tmp_path / "out" / name).stat().st_size > 0
+        assert name in text or name.endswith((".md", ".csv"))
+    # raw MAE mean 0.0215, dual 0.0165: -23.3 %; the claims are checked against these numbers
+    assert "dual vs raw test MAE: 0.0165 vs 0.0215 (-23.3%" in text
+    assert "Intention-branched vs plain DR(eye)VE (all frames): KLD 0.900 vs 1.000" in text and "holds" in text
+    assert "beats the mean map" in text
+    assert report_module.read_curve(logs / "agents/raw/seed1", "mae") == [(10, 0.05), (20, 0.021)]
+
+
+def test_report_names_a_missing_run(tmp_path):
+    with pytest.raises(DataError, match="gaze/none"):
+        report_module.report(gaze_runs=["gaze/none"], agents=["raw"], seeds=[1], logs=tmp_path)
+
+
+def test_overlay_is_the_frame_where_attention_is_zero():
+    image = np.full((4, 6, 3), 100, np.uint8)
+    att = np.zeros((2, 3), np.float32)
+    att[0, 0] = 2.0
+    out = overlay(image, att)
+    assert out.shape == image.shape and (out[3, 5] == 100).all()  # zero attention leaves the frame as it was
+    assert not (out[0, 0] == 100).all()  # the maximum is coloured
