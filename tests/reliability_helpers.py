@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+import torch
 from driving_helpers import write_cil_root
 from gaze_data_helpers import write_dreyeve
 from lightning.pytorch import Callback
@@ -20,6 +21,13 @@ from gazeattn.data.prepare import prepare
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs" / "demo"
 QUIET = ["--trainer.enable_progress_bar", "false", "--trainer.enable_model_summary", "false"]
+
+
+def _env() -> dict[str, str]:
+    """A subprocess's environment: tests/ importable, one torch thread as in this process (tests/conftest.py),
+    so that its sums run in the same order and its numbers equal this process's."""
+    threads = str(torch.get_num_threads())
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT)]), "OMP_NUM_THREADS": threads}
 
 
 def checkpoints(every: int) -> list[str]:
@@ -90,7 +98,7 @@ class Stall(Callback):
 def fit_and_kill(args: list[str], checkpoint: Path, timeout: float = 120.0) -> None:
     """Run `gazeattn fit *args` in a subprocess stalled after the step of `checkpoint`, SIGKILL it once that exists."""
     step = int(checkpoint.stem.split("step=")[1])
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT)])}
+    env = _env()
     stall = ["--trainer.callbacks+=reliability_helpers.Stall", f"--trainer.callbacks.step={step}"]
     proc = subprocess.Popen([sys.executable, "-m", "gazeattn", "fit", *args, *stall], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
@@ -114,7 +122,7 @@ def fit_and_kill(args: list[str], checkpoint: Path, timeout: float = 120.0) -> N
 def run_and_kill(command: str, args: list[str], outputs: Path, pattern: str, timeout: float = 120.0) -> list[Path]:
     """Run `gazeattn <command> *args` in a subprocess, SIGKILL it once a file matching `pattern` is under
     `outputs`; returns the files matching `pattern` at the kill (the run may have finished by then)."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT)])}
+    env = _env()
     proc = subprocess.Popen([sys.executable, "-m", "gazeattn", command, *args], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     deadline = time.monotonic() + timeout
@@ -143,7 +151,7 @@ def read_row(path: Path) -> dict[str, float]:
 
 def run_cli(command: str, args: list[str], processes: int = 1, timeout: float = 240.0) -> None:
     """`python -m gazeattn <command> *args` in a subprocess; with processes > 1 under DDP on the CPU (gloo)."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT)])}
+    env = _env()
     ddp = ["--trainer.strategy", "ddp", "--trainer.accelerator", "cpu", "--trainer.devices", str(processes)]
     done = subprocess.run([sys.executable, "-m", "gazeattn", command, *args, *(ddp if processes > 1 else [])],
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)  # fmt: skip

@@ -68,9 +68,10 @@ def test_killed_fit_resumes_to_the_same_weights_and_test_metrics(tmp_path, task)
 
 def test_epoch_sampler_order_is_a_function_of_seed_and_epoch():
     a, b = EpochSampler(10, seed=4), EpochSampler(10, seed=4)
-    first = list(a)  # epoch 0, then a counts on by itself (DDP's wrapper never calls set_epoch)
-    assert sorted(first) == list(range(10)) and first != list(range(10))
-    assert list(a) == EpochSampler(10, seed=4).order(1).tolist() != first
+    first = list(a)
+    assert sorted(first) == list(range(10)) and first != list(range(10)) and list(a) == first
+    epoch = [1]  # under DDP the epoch is read from the trainer: the wrapper never calls set_epoch
+    assert list(EpochSampler(10, seed=4, epochs=lambda: epoch[0])) == a.order(1).tolist() != first
     b.set_epoch(1)
     assert list(b) == EpochSampler(10, seed=4).order(1).tolist()
     assert list(EpochSampler(10, seed=5)) != first and len(a) == 10

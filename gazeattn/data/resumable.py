@@ -11,7 +11,7 @@ dropout draws the same masks with or without a kill. docs/reliability.md says wh
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import torch
@@ -40,8 +40,10 @@ class EpochSampler(Sampler[int]):
     its augmentation with the key draws the same crops and flips whatever ran before (GazeClips does).
     """
 
-    def __init__(self, n: int, shuffle: bool = True, seed: int = 0, keys: bool = False) -> None:
-        self.n, self.shuffle, self.seed, self.keys = n, shuffle, seed, keys
+    def __init__(self, n: int, shuffle: bool = True, seed: int = 0, keys: bool = False,
+                 epochs: Callable[[], int] | None = None) -> None:
+        """epochs: where to read the epoch at each pass (DDP's wrapper of this sampler does not forward set_epoch)."""
+        self.n, self.shuffle, self.seed, self.keys, self.epochs = n, shuffle, seed, keys, epochs
         self.epoch = 0
         self._skip: tuple[int, int] | None = None
 
@@ -64,8 +66,7 @@ class EpochSampler(Sampler[int]):
         return self.n  # the full epoch: Lightning counts the skipped batches as already fetched
 
     def __iter__(self) -> Iterator[int]:
-        epoch = self.epoch
-        self.epoch += 1  # the next pass is the next epoch unless set_epoch says otherwise (DDP's wrapper does not)
+        epoch = self.epochs() if self.epochs is not None else self.epoch
         start = self._skip[1] if self._skip is not None and self._skip[0] == epoch else 0
         self._skip = None
         order = self.order(epoch)[start:]
@@ -79,12 +80,16 @@ class ResumableTraining:
 
     def train_sampler(self, n: int, batch_size: int, keys: bool = False) -> EpochSampler:
         """The training sampler, skipping the batches of a checkpoint's epoch that were already trained on."""
-        sampler = EpochSampler(n, shuffle=True, seed=run_seed(), keys=keys)
+        sampler = EpochSampler(n, shuffle=True, seed=run_seed(), keys=keys, epochs=self._current_epoch)
         if self._resume_at is not None:
             epoch, batches = self._resume_at
             sampler.skip(epoch, batches * batch_size)
             self._resume_at = None
         return sampler
+
+    def _current_epoch(self) -> int:
+        trainer = getattr(self, "trainer", None)
+        return trainer.current_epoch if trainer is not None else 0
 
     def state_dict(self) -> dict[str, Any]:
         """{epoch, batches}: the training epoch and the batches of it already trained on."""
