@@ -44,8 +44,9 @@ class SaliencyTestExamples(Callback):
                            batch["target"][i].detach().float().cpu().numpy()))
 
     def on_test_end(self, trainer: Trainer, pl_module: LightningModule) -> None:
-        if not trainer.is_global_zero or not self._kept or not trainer.log_dir:
+        log_dir = trainer.log_dir  # a collective under DDP (broadcast): every rank asks, or rank 0 hangs
+        if not trainer.is_global_zero or not self._kept or not log_dir:
             return
         frames, predicted, truth = (np.stack(x) for x in zip(*self._kept, strict=True))
-        with atomic_path(Path(trainer.log_dir) / EXAMPLES_FILE) as tmp, h5py.File(tmp, "w") as f:
+        with atomic_path(Path(log_dir) / EXAMPLES_FILE) as tmp, h5py.File(tmp, "w") as f:
             f["frames"], f["predicted"], f["ground_truth"] = frames, predicted, truth
