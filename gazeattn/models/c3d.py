@@ -13,16 +13,17 @@ def scaled(channels: int, width: float) -> int:
 
 
 def saliency_head(in_channels: int, kernel_size: int = 3) -> nn.Sequential:
-    """A 1-channel conv + ReLU, (B, C, H, W) -> (B, 1, H, W) >= 0, that starts as a uniform map.
+    """A 1-channel conv + softplus, (B, C, H, W) -> (B, 1, H, W) > 0, that starts as a uniform map.
 
-    Zero weights and bias 1 at the start: over non-negative, strongly correlated features a randomly
-    initialised 1-channel conv is positive everywhere or nowhere, and in the second case its ReLU never
-    recovers. (The reference starts from Sports-1M C3D weights, which cannot be fetched here.)
+    The reference ends these heads with a ReLU; trained from scratch (no Sports-1M C3D weights here), a
+    1-channel ReLU over non-negative, strongly correlated features goes negative everywhere at once and never
+    recovers (seen on the demo: the COARSE map of a trained RGB branch was zero on every pixel). Softplus is
+    non-negative like the ReLU and never dead. Zero weights and bias 1 at the start: a uniform map.
     """
     conv = nn.Conv2d(in_channels, 1, kernel_size, padding=kernel_size // 2)
     nn.init.zeros_(conv.weight)
     nn.init.ones_(conv.bias)
-    return nn.Sequential(conv, nn.ReLU())
+    return nn.Sequential(conv, nn.Softplus())
 
 
 def _conv3d(cin: int, cout: int) -> nn.Sequential:
@@ -60,10 +61,10 @@ class C3D(nn.Module):
 
 
 class Coarse(nn.Module):
-    """COARSE: C3D to conv4b, time pooled to one step, bilinear x8 back to the input size, 1-channel conv + ReLU.
+    """COARSE: C3D to conv4b, time pooled to one step, bilinear x8 back to the input size, 1-channel conv (softplus).
 
     `features` (shared by the full and the crop stream of a saliency branch) gives the upsampled
-    (B, 512w, H, W) features; `forward` adds this stream's own 1-channel 3x3 conv and ReLU.
+    (B, 512w, H, W) features; `forward` adds this stream's own 1-channel 3x3 conv and softplus.
     """
 
     def __init__(self, in_channels: int, frames: int = 16, width: float = 1.0):
@@ -86,5 +87,5 @@ class Coarse(nn.Module):
         return F.interpolate(x, size=clip.shape[-2:], mode="bilinear", align_corners=False)
 
     def forward(self, clip: torch.Tensor) -> torch.Tensor:
-        """(B, C, T, H, W) -> (B, 1, H, W) non-negative coarse saliency map."""
+        """(B, C, T, H, W) -> (B, 1, H, W) positive coarse saliency map."""
         return self.head(self.features(clip))

@@ -31,7 +31,8 @@ def _check_size(batch: Mapping[str, torch.Tensor], key: str, size: int) -> torch
 class Refine(nn.Module):
     """REFINE: (B, C+1, Hf, Wf) upsampled coarse map and last frame -> (B, 1, Hf, Wf) map >= 0.
 
-    Conv 32, 16, 8 (3x3, LeakyReLU 0.001), conv 1 (3x3, starting as a uniform map), ReLU.
+    Conv 32, 16, 8 (3x3, LeakyReLU 0.001), conv 1 (3x3, starting as a uniform map), softplus (the
+    reference's ReLU dies when trained from scratch: see `saliency_head`).
     """
 
     def __init__(self, in_channels: int, width: float = 1.0):
@@ -53,7 +54,7 @@ class SaliencyBranch(nn.Module):
 
     Reads `{domain}_coarse` (B, C, T, Hc, Wc), `{domain}_last` (B, C, Hf, Wf) and, when present,
     `{domain}_crop` (B, C, T, h, w); returns {"full": (B, Hf, Wf), "crop": (B, h, w)}, both >= 0.
-    The crop stream shares COARSE's weights up to its own 1-channel conv + ReLU.
+    The crop stream shares COARSE's weights up to its own 1-channel conv (+ softplus, see `saliency_head`).
     """
 
     def __init__(

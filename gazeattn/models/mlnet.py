@@ -25,11 +25,11 @@ class MLNet(nn.Module):
     """MLNet on the last full frame `rgb_last` (B, 3, Hf, Wf) -> {"full": (B, Hf, Wf) >= 0}.
 
     VGG-16 conv1-conv5 with pool4 at stride 1 (features at 1/8); conv3, conv4 and conv5 features
-    concatenated (1280 channels at width 1), dropout 0.5, 3x3 conv 64 + ReLU, 1x1 conv 1 + ReLU, times a
+    concatenated (1280 channels at width 1), dropout 0.5, 3x3 conv 64 + ReLU, 1x1 conv 1 + softplus (ReLU in MLNet; see c3d.saliency_head), times a
     learned non-negative `prior_size` x `prior_size` prior upsampled bilinearly; the map is upsampled to Hf.
     `objective` picks the training loss (`loss`): "kld" (the default: the DR(eye)VE KL, as for every other
-    model here) or "mlnet", the MLNet paper's loss. Trained from scratch, the MLNet loss drives the ReLU
-    output to an all-zero map, which it cannot leave (measured on the demo: test KLD 10.3, CC 0).
+    model here) or "mlnet", the MLNet paper's loss. Trained from scratch with a ReLU output, the MLNet loss
+    drove the map to all zeros, which it could not leave (measured on the demo: test KLD 10.3, CC 0).
     """
 
     def __init__(
