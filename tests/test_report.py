@@ -80,10 +80,12 @@ def test_report_names_a_missing_run(tmp_path):
         report_module.report(gaze_runs=["gaze/none"], agents=["raw"], seeds=[1], logs=tmp_path)
 
 
-def test_overlay_is_the_frame_where_attention_is_zero():
+def test_overlay_blends_the_jet_colours_of_the_map_scaled_by_its_maximum():
     image = np.full((4, 6, 3), 100, np.uint8)
-    att = np.zeros((2, 3), np.float32)
+    att = np.zeros((4, 6), np.float32)
     att[0, 0] = 2.0
-    out = overlay(image, att)
-    assert out.shape == image.shape and (out[3, 5] == 100).all()  # zero attention leaves the frame as it was
-    assert not (out[0, 0] == 100).all()  # the maximum is coloured
+    out = overlay(image, att, alpha=0.5)
+    assert out.shape == image.shape and out.dtype == np.uint8
+    # jet at 0 is dark blue (0, 0, 0.5), at the maximum dark red (0.5, 0, 0): half frame, half colour
+    np.testing.assert_allclose(out[3, 5], [50, 50, 50 + 63.75], atol=1)
+    np.testing.assert_allclose(out[0, 0], [50 + 63.75, 50, 50], atol=1)

@@ -20,20 +20,19 @@ def _pyplot():
 
 
 def overlay(image: np.ndarray, attention: np.ndarray, alpha: float = 0.5) -> np.ndarray:
-    """Blend an attention map (h, w) over an RGB image (H, W, 3) uint8 with the jet colour map -> (H, W, 3) uint8."""
-    import cv2
+    """An attention map (h, w) in 'jet' over an RGB image (H, W, 3) uint8 -> (H, W, 3) uint8 (the tensorboard blend)."""
+    import torch
+
+    from gazeattn.callbacks.saliency_images import overlay as blend
 
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] != 3:
         raise ValueError(f"image: expected (H, W, 3), got {image.shape}")
-    att = np.asarray(attention, dtype=np.float32)
-    if att.shape != image.shape[:2]:
-        att = cv2.resize(att, (image.shape[1], image.shape[0]), interpolation=cv2.INTER_LINEAR)
-    top = float(att.max())
-    att = att / top if top > 0 else att
-    heat = cv2.applyColorMap(np.uint8(np.clip(att, 0, 1) * 255), cv2.COLORMAP_JET)[..., ::-1]
-    weight = (alpha * att)[..., None]  # blend more where attention is high: the frame stays readable
-    return np.uint8(np.clip(image * (1 - weight) + heat * weight, 0, 255))
+    frame = torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1)[None].float() / 255
+    att = torch.as_tensor(np.asarray(attention, dtype=np.float32))[None, None]
+    att = torch.nn.functional.interpolate(att, size=image.shape[:2], mode="bilinear", align_corners=False)
+    out = blend(frame, att[:, 0].clamp_min(0), alpha)
+    return (out[0].permute(1, 2, 0) * 255).round().byte().numpy()
 
 
 def _save(fig, path: str | Path) -> Path:
