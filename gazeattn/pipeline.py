@@ -37,14 +37,16 @@ class Stage:
 
 
 def checkpoint_of(run_dir: Path) -> Path:
-    """The checkpoint to continue from: `last.ckpt` if saved, else the newest checkpoint of the run."""
+    """The checkpoint a finished run is tested and used from: the one its ModelCheckpoint kept besides
+    `last.ckpt` (the best by its monitor, e.g. val/kld; or its newest), else `last.ckpt`."""
     ckpts = run_dir / "checkpoints"
+    kept = sorted((p for p in ckpts.glob("*.ckpt") if not p.name.startswith("last")),
+                  key=lambda p: p.stat().st_mtime)
+    if kept:
+        return kept[-1]
     if (ckpts / "last.ckpt").exists():
         return ckpts / "last.ckpt"
-    found = sorted(ckpts.glob("*.ckpt"), key=lambda p: p.stat().st_mtime)
-    if not found:
-        raise GazeattnError(f"{ckpts}: no checkpoint found (has the run {run_dir.name!r} been trained?)")
-    return found[-1]
+    raise GazeattnError(f"{ckpts}: no checkpoint found (has the run {run_dir.name!r} been trained?)")
 
 
 class Pipeline:

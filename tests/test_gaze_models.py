@@ -317,3 +317,27 @@ def test_mean_map_predicts_the_normalised_mean():
         model.set_mean_map(torch.rand(32, 32))
     with pytest.raises(ValueError, match="mean_map"):
         model.set_mean_map(-torch.rand(64, 64))
+
+
+def test_prior_multiplies_the_full_map_by_the_mean_map_and_reaches_every_branch():
+    torch.manual_seed(0)
+    plain = SaliencyBranch("rgb", **DEMO).eval()
+    with_prior = SaliencyBranch("rgb", **DEMO, prior=True).eval()
+    with_prior.load_state_dict(plain.state_dict(), strict=False)  # same weights, prior still ones
+    mean = torch.rand(64, 64) + 0.5
+    mean[0, 0] = 0.0  # floored, never zero
+    with_prior.set_mean_map(mean)
+    batch = make_batch(2)
+    with torch.no_grad():
+        a, b = plain(batch), with_prior(batch)
+    expected = (mean / mean.max()).clamp_min(1e-3)
+    torch.testing.assert_close(b["full"], a["full"] * expected)
+    torch.testing.assert_close(b["crop"], a["crop"])  # the crop stream has no prior
+    plain.set_mean_map(mean)  # no prior: nothing changes
+    assert not hasattr(plain, "prior_map")
+    model = IntentionBranched(**DEMO, prior=True)
+    model.set_mean_map(mean)
+    maps = [b.prior_map for m in model.intentions for b in m.branches.values()]
+    assert len(maps) == 8 and all(torch.equal(m, expected) for m in maps)
+    with pytest.raises(ValueError, match="mean map"):
+        with_prior.set_mean_map(torch.ones(8, 8))

@@ -24,6 +24,7 @@ model:
         full_size: 64
         crop_size: 32
         width: 0.125
+        prior: true   # as the gaze model was trained (configs/demo/gaze_intention.yaml)
 data:
   class_path: gazeattn.data.driving_clips.DrivingClipsDataModule
   init_args:

@@ -6,7 +6,7 @@
 seed_everything: 1
 trainer:
   max_steps: 400
-  val_check_interval: 200
+  val_check_interval: 100
   check_val_every_n_epoch: null
   num_sanity_val_steps: 0
   log_every_n_steps: 10
@@ -19,6 +19,8 @@ trainer:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args:
         save_last: true
+        monitor: val/kld   # the pipeline tests (and builds on) the best validation checkpoint
+        mode: min
     - class_path: gazeattn.callbacks.saliency_images.SaliencyImages
       init_args:
         num_images: 4

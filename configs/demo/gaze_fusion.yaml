@@ -7,7 +7,7 @@
 seed_everything: 1
 trainer:
   max_steps: 200
-  val_check_interval: 200
+  val_check_interval: 100
   check_val_every_n_epoch: null
   num_sanity_val_steps: 0
   log_every_n_steps: 10
@@ -20,6 +20,8 @@ trainer:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args:
         save_last: true
+        monitor: val/kld   # the pipeline tests (and builds on) the best validation checkpoint
+        mode: min
     - class_path: gazeattn.callbacks.saliency_images.SaliencyImages
       init_args:
         num_images: 4
@@ -40,6 +42,7 @@ model:
         full_size: 64
         crop_size: 32
         width: 0.125
+        prior: true   # demo: the mean map G as a centre bias (from scratch on 2,400 frames; see SaliencyBranch)
 data:
   class_path: gazeattn.data.gaze_datamodule.GazeDataModule
   init_args:

@@ -24,6 +24,9 @@ trainer:
     - class_path: gazeattn.callbacks.saliency_images.SaliencyImages
       init_args:
         num_images: 4
+    - class_path: gazeattn.callbacks.test_examples.SaliencyTestExamples   # Figure 5 of the report
+      init_args:
+        num_examples: 4
 model:
   class_path: gazeattn.tasks.saliency.SaliencyTask
   init_args:

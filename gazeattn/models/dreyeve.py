@@ -19,6 +19,7 @@ from gazeattn.models.c3d import Coarse, saliency_head, scaled
 from gazeattn.vocab import COMMANDS, NUM_INTENTIONS
 
 DOMAIN_CHANNELS = {"rgb": 3, "flow": 2}
+PRIOR_FLOOR = 1e-3  # the prior never rules a pixel out
 
 
 def _check_size(batch: Mapping[str, torch.Tensor], key: str, size: int) -> torch.Tensor:
@@ -55,6 +56,10 @@ class SaliencyBranch(nn.Module):
     Reads `{domain}_coarse` (B, C, T, Hc, Wc), `{domain}_last` (B, C, Hf, Wf) and, when present,
     `{domain}_crop` (B, C, T, h, w); returns {"full": (B, Hf, Wf), "crop": (B, h, w)}, both >= 0.
     The crop stream shares COARSE's weights up to its own 1-channel conv (+ softplus, see `saliency_head`).
+    With `prior`, the full map is multiplied by the training mean map G (scaled to max 1, floored at
+    `PRIOR_FLOOR`), a centre bias as DeepGaze II and MLNet have and DR(eye)VE does not: from scratch on a
+    small data set the net then starts at G and learns what the frames add to it. The crop stream, whose
+    position is random, has no prior.
     """
 
     def __init__(
@@ -65,6 +70,7 @@ class SaliencyBranch(nn.Module):
         full_size: int = 448,
         crop_size: int = 112,
         width: float = 1.0,
+        prior: bool = False,
     ):
         super().__init__()
         if domain not in DOMAIN_CHANNELS:
@@ -82,6 +88,18 @@ class SaliencyBranch(nn.Module):
         self.coarse = Coarse(channels, frames, width)
         self.crop_head = saliency_head(self.coarse.trunk.out_channels)
         self.refine = Refine(channels + 1, width)
+        self.prior = prior
+        if prior:
+            self.register_buffer("prior_map", torch.ones(full_size, full_size))
+
+    def set_mean_map(self, mean: torch.Tensor) -> None:
+        """Take the training mean map G (Hf, Wf) as the prior (when built with `prior`)."""
+        if not self.prior:
+            return
+        mean = torch.as_tensor(mean, dtype=torch.float32)
+        if mean.shape != self.prior_map.shape:
+            raise ValueError(f"mean map: expected {tuple(self.prior_map.shape)}, got {tuple(mean.shape)}")
+        self.prior_map.copy_((mean / mean.max().clamp_min(1e-12)).clamp_min(PRIOR_FLOOR))
 
     def forward(self, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """Batch dict -> {"full": (B, Hf, Wf), "crop": (B, h, w) if `{domain}_crop` is in the batch}."""
@@ -90,6 +108,8 @@ class SaliencyBranch(nn.Module):
         last = _check_size(batch, f"{d}_last", self.full_size)
         up = F.interpolate(coarse, size=last.shape[-2:], mode="bilinear", align_corners=False)
         out = {"full": self.refine(torch.cat([up, last], dim=1)).squeeze(1)}
+        if self.prior:
+            out["full"] = out["full"] * self.prior_map
         if f"{d}_crop" in batch:
             crop = _check_size(batch, f"{d}_crop", self.crop_size)
             out["crop"] = self.crop_head(self.coarse.features(crop)).squeeze(1)
@@ -156,6 +176,7 @@ class MultiBranch(nn.Module):
         full_size: int = 448,
         crop_size: int = 112,
         width: float = 1.0,
+        prior: bool = False,
     ):
         super().__init__()
         domains = list(domains)
@@ -166,11 +187,16 @@ class MultiBranch(nn.Module):
         if unknown:
             raise ValueError(f"checkpoints: {unknown} are not among the domains {domains}")
         self.branches = nn.ModuleDict(
-            {d: SaliencyBranch(d, frames, coarse_size, full_size, crop_size, width) for d in domains}
+            {d: SaliencyBranch(d, frames, coarse_size, full_size, crop_size, width, prior) for d in domains}
         )
         for d, path in checkpoints.items():
             load_model_weights(self.branches[d], path)
         self.fusion = nn.Parameter(torch.full((2, len(domains)), _ONE))  # rows: full, crop
+
+    def set_mean_map(self, mean: torch.Tensor) -> None:
+        """Pass the training mean map G to every branch (their prior, if built with one)."""
+        for branch in self.branches.values():
+            branch.set_mean_map(mean)
 
     def weights(self) -> torch.Tensor:
         """(2, D) non-negative fusion weights: row 0 for the full maps, row 1 for the crop maps."""
@@ -203,14 +229,20 @@ class IntentionBranched(nn.Module):
         full_size: int = 448,
         crop_size: int = 112,
         width: float = 1.0,
+        prior: bool = False,
     ):
         super().__init__()
-        first = MultiBranch(domains, checkpoints, frames, coarse_size, full_size, crop_size, width)
+        first = MultiBranch(domains, checkpoints, frames, coarse_size, full_size, crop_size, width, prior)
         self.intentions = nn.ModuleList([first])
         for _ in range(1, NUM_INTENTIONS):
-            other = MultiBranch(domains, None, frames, coarse_size, full_size, crop_size, width)
+            other = MultiBranch(domains, None, frames, coarse_size, full_size, crop_size, width, prior)
             other.load_state_dict(first.state_dict())
             self.intentions.append(other)
+
+    def set_mean_map(self, mean: torch.Tensor) -> None:
+        """Pass the training mean map G to every intention's branches."""
+        for intention in self.intentions:
+            intention.set_mean_map(mean)
 
     def forward(self, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """Batch dict with `command` (B,) -> {"full": (B, Hf, Wf), "crop": (B, h, w)} from each sample's branch."""
