@@ -65,10 +65,23 @@ def main(args: list[str] | None = None) -> int:
             if argv[:1] in (["-h"], ["--help"]):
                 print("pipeline commands: " + ", ".join(sorted(COMMANDS)) + " (gazeattn NAME --help)")
             lightning_main(None if args is None else argv)
-    except GazeattnError as err:
-        print(f"gazeattn: error: {err}", file=sys.stderr)
+    except (GazeattnError, ValueError) as err:
+        expected = _expected_error(err)
+        if expected is None:
+            raise
+        print(f"gazeattn: error: {expected}", file=sys.stderr)
         return 2
     return 0
+
+
+def _expected_error(err: BaseException) -> GazeattnError | None:
+    """The GazeattnError behind `err`: itself, or one jsonargparse wrapped while building a class."""
+    seen = 0
+    while err is not None and seen < 10:
+        if isinstance(err, GazeattnError):
+            return err
+        err, seen = err.__cause__ or err.__context__, seen + 1
+    return None
 
 
 if __name__ == "__main__":

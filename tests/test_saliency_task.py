@@ -13,7 +13,6 @@ from saliency_helpers import DEMO, TinyGazeDataModule, make_batch
 
 from gazeattn.callbacks.saliency_images import grid, overlay
 from gazeattn.cli import main
-from gazeattn.errors import GazeattnError
 from gazeattn.metrics.functional import cc, kld
 from gazeattn.models.dreyeve import MultiBranch, SaliencyBranch
 from gazeattn.models.mean_map import MeanMap
@@ -209,18 +208,12 @@ def test_cli_fit_test_table1_and_fusion_from_the_checkpoints(tmp_path, capsys):
 
 
 def _cli_error(argv: list[str], capsys) -> str:
-    """The one-line error of a failing command; jsonargparse wraps errors raised while it instantiates the
-    model, so until gazeattn.cli unwraps them, accept the GazeattnError found in the exception chain."""
+    """The one-line error of a failing command (exit 2), also when jsonargparse wrapped it while building the model."""
     capsys.readouterr()
-    try:
-        assert main(argv) == 2
-        return capsys.readouterr().err
-    except ValueError as err:
-        cause: BaseException | None = err
-        while cause is not None and not isinstance(cause, GazeattnError):
-            cause = cause.__cause__ or cause.__context__
-        assert cause is not None, err
-        return str(cause)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("gazeattn: error: "), err
+    return err
 
 
 CONFIGS = sorted((ROOT / "configs" / "gaze").glob("*.yaml")) + sorted(

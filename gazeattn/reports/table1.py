@@ -34,7 +34,9 @@ FIELDS = tuple(name for name, _ in COLUMNS)
 
 def _cell(value: object) -> str:
     if isinstance(value, float):
-        return "n/a" if math.isnan(value) else f"{value:.3f}"
+        if math.isnan(value):
+            return "n/a"
+        return f"{value:.0f}" if value.is_integer() and abs(value) >= 10 else f"{value:.3f}"
     return str(value)
 
 
