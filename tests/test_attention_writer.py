@@ -22,7 +22,7 @@ from gazeattn.models.dreyeve import IntentionBranched, SaliencyBranch, model_cla
 from gazeattn.tasks.predict_attention import AttentionPredictor, max_scaled
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "demo" / "attention.yaml"
-SIZES = {"frames": 4, "coarse_size": 16, "full_size": 32, "crop_size": 16, "width": 0.0625}
+SIZES = {"frames": 4, "coarse_size": 16, "full_size": 32, "crop_size": 16, "width": 0.0625, "prior": True}  # as configs/demo
 FARNEBACK = {"pyr_scale": 0.5, "levels": 1, "winsize": 5, "iterations": 2, "poly_n": 5, "poly_sigma": 1.1,
              "flags": 0}
 

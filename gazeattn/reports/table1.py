@@ -32,18 +32,21 @@ COLUMNS = (
 FIELDS = tuple(name for name, _ in COLUMNS)
 
 
-def _cell(value: object) -> str:
+COUNTS = ("frames", "driving_frames")
+
+
+def _cell(value: object, count: bool = False) -> str:
     if isinstance(value, float):
         if math.isnan(value):
             return "n/a"
-        return f"{value:.0f}" if value.is_integer() and abs(value) >= 10 else f"{value:.3f}"
+        return f"{value:.0f}" if count else f"{value:.3f}"
     return str(value)
 
 
 def markdown(rows: Sequence[Mapping[str, object]]) -> str:
     """Rows (dicts over FIELDS) -> a Markdown table, numbers with 3 decimals."""
     lines = ["| " + " | ".join(h for _, h in COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-    lines += ["| " + " | ".join(_cell(row.get(f, float("nan"))) for f in FIELDS) + " |" for row in rows]
+    lines += ["| " + " | ".join(_cell(row.get(f, float("nan")), f in COUNTS) for f in FIELDS) + " |" for row in rows]
     return "\n".join(lines) + "\n"
 
 
