@@ -44,12 +44,12 @@ def _apply_numpy(image: np.ndarray, attention, lam: float) -> np.ndarray:
         raise ValueError(f"attention: expected shape {image.shape[:2]} to match the image (H, W), got {att.shape}")
     _check_dtype(image.dtype, np.uint8, np.issubdtype(image.dtype, np.floating))
     work = np.float32 if image.dtype in (np.uint8, np.float16, np.float32) else image.dtype
-    f = _unit_max(att.astype(work), False, np)
-    gain = (lam + (1.0 - lam) * f)[..., None].astype(work)
-    out = image.astype(work) * gain
+    f = _unit_max(att.astype(work, copy=False), False, np)
+    gain = (f if lam == 0.0 else lam + (1.0 - lam) * f)[..., None].astype(work, copy=False)
+    out = image.astype(work, copy=False) * gain  # no copies of a float32 image: the loader's hot path
     if image.dtype == np.uint8:
-        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
-    return out.astype(image.dtype)
+        return np.clip(np.rint(out, out=out), 0, 255, out=out).astype(np.uint8)
+    return out.astype(image.dtype, copy=False)
 
 
 def _apply_torch(image: torch.Tensor, attention, lam: float) -> torch.Tensor:
