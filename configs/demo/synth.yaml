@@ -1,7 +1,7 @@
 # gazeattn synth --config configs/demo/synth.yaml
 # The demo's data, small enough that the whole demo (gaze models + 15 agent runs) fits in ~20 min on 2 cores.
-# Gaze recordings at 25 fps, 256x112, fov 90: Town01 8 train + 2 val + 2 held-out test episodes, and 2 Town02
-# test episodes, 300 frames (12 s) each. Episode names carry the split for configs/demo/prepare.yaml
+# Gaze recordings at 25 fps, 256x112, fov 90: Town01 8 train + 2 val + 4 held-out test episodes, 300 frames
+# (12 s) each; all in Town01, as the paper's gaze data (Town02 appears only in the driving test set). Episode names carry the split for configs/demo/prepare.yaml
 # (`*val*`, `*test*`). CIL: 10 fps, rgb 200x88 + rgb_hires 256x112 from the same camera; SeqTrain 16 files
 # (Town01), SeqVal 6 files (3 Town01, 3 Town02), 200 frames each.
 out: data/demo
@@ -20,8 +20,7 @@ recordings:
   sets:
     - {prefix: Town01_s01, town: Town01, subject: s01, episodes: 8}
     - {prefix: Town01_val_s01, town: Town01, subject: s01, episodes: 2}
-    - {prefix: Town01_test_s02, town: Town01, subject: s02, episodes: 2}
-    - {prefix: Town02_test_s02, town: Town02, subject: s02, episodes: 2}
+    - {prefix: Town01_test_s02, town: Town01, subject: s02, episodes: 4}
   weathers: [ClearNoon, CloudyNoon, MidRainySunset, HardRainNoon, WetNoon, ClearSunset]
 cil:
   fps: 10
