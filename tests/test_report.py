@@ -70,8 +70,10 @@ def test_report_writes_tables_figures_and_checks_the_claims(tmp_path):
         assert name in text or name.endswith((".md", ".csv"))
     # raw MAE mean 0.0215, dual 0.0165: -23.3 %; the claims are checked against these numbers
     assert "dual vs raw test MAE: 0.0165 vs 0.0215 (-23.3%" in text
-    assert "Intention-branched vs plain DR(eye)VE (all frames): KLD 0.900 vs 1.000" in text and "holds" in text
-    assert "beats the mean map" in text
+    assert ("Intention-branched vs plain DR(eye)VE (all frames): KLD 0.900 vs 1.000, CC 0.650 vs 0.600: "
+            "the paper's ordering holds") in text
+    assert ("Intention-branched vs the mean fixation map (driving frames): KLD 0.800 vs 1.200, CC 0.700 vs 0.550: "
+            "beating the mean map holds") in text
     assert report_module.read_curve(logs / "agents/raw/seed1", "mae") == [(10, 0.05), (20, 0.021)]
 
 

@@ -73,14 +73,13 @@ def findings(gaze: dict[str, dict], agents: dict[str, dict]) -> list[str]:
     """The paper's claims, checked against the measured numbers (reported as measured, whatever they are)."""
     lines = []
     ib, plain, mean = gaze.get("Intention-Branched DR(eye)VE"), gaze.get("DR(eye)VE"), gaze.get("Mean fixation map")
-    if ib and plain:
-        better = ib["kld"] < plain["kld"] and ib["cc"] > plain["cc"]
-        lines.append(f"Intention-branched vs plain DR(eye)VE (all frames): KLD {ib['kld']:.3f} vs {plain['kld']:.3f}, "
-                     f"CC {ib['cc']:.3f} vs {plain['cc']:.3f}: the paper's ordering {'holds' if better else 'does not hold'}.")
-    if ib and mean:
-        better = ib["kld"] < mean["kld"] and ib["cc"] > mean["cc"]
-        lines.append(f"Intention-branched vs the mean fixation map: KLD {ib['kld']:.3f} vs {mean['kld']:.3f}, "
-                     f"CC {ib['cc']:.3f} vs {mean['cc']:.3f}: {'beats' if better else 'does not beat'} the mean map.")
+    for suffix, frames in (("", "all frames"), ("_driving", "driving frames")):
+        kld, cc = f"kld{suffix}", f"cc{suffix}"
+        for other, name, verb in ((plain, "plain DR(eye)VE", "the paper's ordering"), (mean, "the mean fixation map", "beating the mean map")):
+            if ib and other:
+                holds = ib[kld] < other[kld] and ib[cc] > other[cc]
+                lines.append(f"Intention-branched vs {name} ({frames}): KLD {ib[kld]:.3f} vs {other[kld]:.3f}, "
+                             f"CC {ib[cc]:.3f} vs {other[cc]:.3f}: {verb} {'holds' if holds else 'does not hold'}.")
     if ib:
         lines.append(f"Driving frames vs all frames (intention-branched): KLD {ib['kld_driving']:.3f} vs {ib['kld']:.3f}.")
     raw = agents.get("raw")
