@@ -47,12 +47,18 @@ def _checkpoint(path: Path, model: torch.nn.Module) -> Path:
     return path
 
 
-@pytest.fixture()
-def setup(tmp_path):
-    root = write_cil_root(tmp_path / "cil", train_files=2, val_files=1, rows=12, episode_rows=15, hires=(40, 60))
+def predict_inputs(tmp_path: Path, train_files: int = 2) -> tuple[Path, Path, Path]:
+    """(CIL root with hires frames, gaze cache, intention-branched checkpoint) for the predict tests."""
+    root = write_cil_root(tmp_path / "cil", train_files=train_files, val_files=1 if train_files == 2 else 2,
+                          rows=12, episode_rows=15, hires=(40, 60))
     cache = _cache(tmp_path / "cache")
     ckpt = _checkpoint(tmp_path / "gaze.ckpt", IntentionBranched(**SIZES))
     return root, cache, ckpt
+
+
+@pytest.fixture()
+def setup(tmp_path):
+    return predict_inputs(tmp_path)
 
 
 def _args(root, cache, ckpt, *extra):

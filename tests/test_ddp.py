@@ -12,14 +12,11 @@ from pathlib import Path
 import h5py
 import pytest
 import torch
-from driving_helpers import write_cil_root
 from reliability_helpers import agent_args, cil_root, gaze_cache, read_row, run_cli, saliency_args
-from test_attention_writer import SIZES as PREDICT_SIZES
 from test_attention_writer import _args as predict_args
-from test_attention_writer import _cache, _checkpoint
+from test_attention_writer import predict_inputs
 
 from gazeattn.cli import main
-from gazeattn.models.dreyeve import IntentionBranched
 
 
 def _batch(args: list[str], size: int) -> list[str]:
@@ -71,9 +68,7 @@ def test_agent_fit_and_test_under_ddp(tmp_path):
 
 
 def test_predict_under_ddp_writes_the_maps_of_one_process(tmp_path):
-    root = write_cil_root(tmp_path / "cil", train_files=2, val_files=1, rows=12, episode_rows=15, hires=(40, 60))
-    cache = _cache(tmp_path / "cache")
-    ckpt = _checkpoint(tmp_path / "gaze.ckpt", IntentionBranched(**PREDICT_SIZES))
+    root, cache, ckpt = predict_inputs(tmp_path, train_files=2)
     one, two = tmp_path / "one", tmp_path / "two"
     assert main(predict_args(root, cache, ckpt, f"--data.init_args.attention_root={one}")) == 0
     run_cli("predict", predict_args(root, cache, ckpt, f"--data.init_args.attention_root={two}")[1:], processes=2)

@@ -8,7 +8,6 @@ import h5py
 import numpy as np
 import pytest
 import torch
-from driving_helpers import write_cil_root
 from gaze_data_helpers import write_dreyeve
 from reliability_helpers import (
     agent_args,
@@ -19,14 +18,12 @@ from reliability_helpers import (
     run_and_kill,
     saliency_args,
 )
-from test_attention_writer import SIZES as PREDICT_SIZES
 from test_attention_writer import _args as predict_args
-from test_attention_writer import _cache, _checkpoint
+from test_attention_writer import predict_inputs
 
 from gazeattn.cli import main
 from gazeattn.data.prepare import prepare
 from gazeattn.data.resumable import EpochSampler, reseed
-from gazeattn.models.dreyeve import IntentionBranched
 
 TASKS = {
     # name: (data, arguments, log folder name, Table row file)
@@ -136,9 +133,7 @@ def test_prepare_killed_midway_finishes_only_what_is_missing(tmp_path):
 
 
 def test_predict_killed_midway_finishes_only_what_is_missing(tmp_path):
-    root = write_cil_root(tmp_path / "cil", train_files=6, val_files=2, rows=12, episode_rows=15, hires=(40, 60))
-    cache = _cache(tmp_path / "cache")
-    ckpt = _checkpoint(tmp_path / "gaze.ckpt", IntentionBranched(**PREDICT_SIZES))
+    root, cache, ckpt = predict_inputs(tmp_path, train_files=6)
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     assert main(predict_args(root, cache, ckpt, f"--data.init_args.attention_root={whole}")) == 0
     args = predict_args(root, cache, ckpt, f"--data.init_args.attention_root={cut}")

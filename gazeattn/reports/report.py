@@ -14,6 +14,7 @@ from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
 from gazeattn.reports import figures
 from gazeattn.reports.table1 import read_row as read_table1_row
+from gazeattn.reports.table1 import row_file
 from gazeattn.reports.table1 import table1 as write_table1
 from gazeattn.reports.table2 import collect, summarise
 from gazeattn.reports.table2 import table2 as write_table2
@@ -129,7 +130,7 @@ def report(
     table1_md = write_table1([logs / r for r in gaze_runs], out / "table1.md")
     gaze = {}
     for r in gaze_runs:
-        row = read_table1_row(next(iter(sorted((logs / r).rglob("table1_row.csv"))), logs / r))
+        row = read_table1_row(row_file(logs / r))
         gaze[str(row["model"])] = row
     runs = [logs / agent_run.format(agent=a, seed=s) for a in agents for s in seeds]
     table2_md = write_table2(runs, out / "table2.md")

@@ -67,7 +67,8 @@ def write_row(folder: str | Path, row: Mapping[str, object]) -> Path:
     return folder / ROW_FILE
 
 
-def _row_file(run: Path) -> Path:
+def row_file(run: Path) -> Path:
+    """The table1_row.csv of a run: the file itself, the run folder's own, or the newest below it."""
     if run.is_file():
         return run
     if not run.is_dir():
@@ -109,7 +110,7 @@ def table1(runs: list[str] | None = None, out: str = "reports/table1.md") -> str
     """
     if not runs:
         raise DataError("--runs", "give at least one run folder or table1_row.csv")
-    rows = [read_row(_row_file(Path(run))) for run in runs]
+    rows = [read_row(row_file(Path(run))) for run in runs]
     out = Path(out)
     text = markdown(rows)
     with atomic_path(out) as tmp:
