@@ -1,9 +1,12 @@
 # gazeattn synth --config configs/demo/synth.yaml
 # The demo's data, small enough that the whole demo (gaze models + 15 agent runs) fits in ~20 min on 2 cores.
-# Gaze recordings at 25 fps, 256x112, fov 90: Town01 8 train + 2 val + 4 held-out test episodes, 300 frames
-# (12 s) each; all in Town01, as the paper's gaze data (Town02 appears only in the driving test set). Episode names carry the split for configs/demo/prepare.yaml
-# (`*val*`, `*test*`). CIL: 10 fps, rgb 200x88 + rgb_hires 256x112 from the same camera; SeqTrain 16 files
-# (Town01), SeqVal 6 files (3 Town01, 3 Town02), 200 frames each.
+# Gaze recordings at 25 fps, 256x112, fov 90: Town01 16 train + 4 val + 8 held-out test episodes, 150 frames
+# (6 s) each; all in Town01, as the paper's gaze data (Town02 appears only in the driving test set). Many short
+# episodes rather than few long ones: each split sees more scenes and weathers for the same frames, and
+# red_start puts 30% of every split's episodes at a red light (stratified), so no split is all 'traffic' or
+# none by chance. Episode names carry the split for configs/demo/prepare.yaml (`*val*`, `*test*`).
+# CIL: 10 fps, rgb 200x88 + rgb_hires 256x112 from the same camera; SeqTrain 16 files (Town01), SeqVal 6
+# files (3 Town01, 3 Town02), 200 frames each.
 out: data/demo
 seed: 0
 workers: 2
@@ -16,11 +19,12 @@ recordings:
   width: 256
   height: 112
   fov: 90
-  frames: 300
+  frames: 150
+  red_start: 0.3   # share of each set's episodes that begin waiting at a red light
   sets:
-    - {prefix: Town01_s01, town: Town01, subject: s01, episodes: 8}
-    - {prefix: Town01_val_s01, town: Town01, subject: s01, episodes: 2}
-    - {prefix: Town01_test_s02, town: Town01, subject: s02, episodes: 4}
+    - {prefix: Town01_s01, town: Town01, subject: s01, episodes: 16}
+    - {prefix: Town01_val_s01, town: Town01, subject: s01, episodes: 4}
+    - {prefix: Town01_test_s02, town: Town01, subject: s02, episodes: 8}
   weathers: [ClearNoon, CloudyNoon, MidRainySunset, HardRainNoon, WetNoon, ClearSunset]
 cil:
   fps: 10

@@ -7,6 +7,7 @@ folder and each h5 file is written atomically; a rerun skips what is already com
 from __future__ import annotations
 
 import concurrent.futures as cf
+import math
 import multiprocessing
 import shutil
 import time
@@ -31,6 +32,7 @@ class _Recording:
     town: str
     subject: str
     weather: str
+    red_start: bool = False
 
     def frames(self, cfg: SynthConfig) -> int:
         return cfg.recordings.frames
@@ -54,6 +56,12 @@ class _CilChunk:
         return [out / "corl2017" / self.split / f"data_{self.first_file + k:05d}.h5" for k in range(self.files)]
 
 
+def red_starts(k: int, share: float) -> bool:
+    """Whether episode k of a set begins at a red light: `share` of every set, evenly spread (k = 1, 4, 7, ...
+    at 0.3; 1 of 4, 2 of 8, 5 of 16)."""
+    return math.floor((k + 1) * share + 0.5) > math.floor(k * share + 0.5)
+
+
 def plan_units(cfg: SynthConfig) -> list[_Recording | _CilChunk]:
     """The units of work of a config, in a fixed order: recording episodes, then CIL chunks of files."""
     units: list[_Recording | _CilChunk] = []
@@ -61,7 +69,9 @@ def plan_units(cfg: SynthConfig) -> list[_Recording | _CilChunk]:
         weathers = cfg.recordings.weathers
         for si, s in enumerate(cfg.recordings.sets):
             for k in range(s.episodes):
-                units.append(_Recording(f"{s.prefix}_e{k:02d}", s.town, s.subject, weathers[(si + k) % len(weathers)]))
+                weather = weathers[(si + k) % len(weathers)]
+                red = red_starts(k, cfg.recordings.red_start)
+                units.append(_Recording(f"{s.prefix}_e{k:02d}", s.town, s.subject, weather, red))
     if cfg.cil is not None:
         for split, sets in zip(SPLITS, (cfg.cil.train, cfg.cil.val), strict=True):
             first = 0
@@ -85,7 +95,8 @@ def _run_unit(unit: _Recording | _CilChunk, cfg: SynthConfig) -> tuple[int, int]
         spec = cfg.recordings
         meta = {"fps": spec.fps, "width": spec.width, "height": spec.height, "fov": spec.fov, "town": unit.town,
                 "weather": unit.weather, "subject": unit.subject}
-        frames = record_episode(unit.name, unit.town, unit.weather, spec, cfg.mount, cfg.population, cfg.seed)
+        frames = record_episode(unit.name, unit.town, unit.weather, spec, cfg.mount, cfg.population, cfg.seed,
+                                red_start=unit.red_start)
         n = write_recording(folder, meta, recording_rows(frames, spec.fps))
         return 1, n
     paths = unit.paths(out)

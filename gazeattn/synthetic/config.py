@@ -47,7 +47,11 @@ class RecordingSet:
 
 @dataclass
 class RecordingSpec:
-    """Gaze recordings (docs/formats.md): frames per episode at fps, camera size and fov, weathers cycled."""
+    """Gaze recordings (docs/formats.md): frames per episode at fps, camera size and fov, weathers cycled.
+
+    red_start: share of each set's episodes that begin waiting at a red light, spread evenly over the set
+    (stratified, so that small splits still hold their share of 'traffic' frames).
+    """
 
     fps: float = 25.0
     width: int = 256
@@ -56,6 +60,7 @@ class RecordingSpec:
     frames: int = 300
     sets: list[RecordingSet] = field(default_factory=lambda: [RecordingSet()])
     weathers: list[str] = field(default_factory=lambda: list(ALL_WEATHERS))
+    red_start: float = 0.3
 
 
 @dataclass
@@ -133,6 +138,8 @@ class SynthConfig:
         if self.recordings is not None:
             if self.recordings.frames < 1:
                 raise GazeattnError(f"recordings.frames: must be >= 1, got {self.recordings.frames}")
+            if not 0.0 <= self.recordings.red_start <= 1.0:
+                raise GazeattnError(f"recordings.red_start: expected a share in [0, 1], got {self.recordings.red_start}")
             names = [s.prefix for s in self.recordings.sets]
             if len(set(names)) != len(names):
                 raise GazeattnError(f"recordings.sets: prefixes must be unique, got {names}")

@@ -21,8 +21,9 @@ from gazeattn.vocab import COMMAND_TO_CIL_CODE, COMMANDS, LABELS
 
 __all__ = ["rng_for", "town", "RecordedFrame", "record_episode", "cil_targets", "cil_stream"]
 
-# share of recordings that begin waiting at a red light: with short demo episodes this gives a share of
-# 'traffic' frames near the paper's (32.7%); the rest begin 15-60 m before an intersection
+# share of recordings that begin waiting at a red light when a call does not say (`gazeattn synth` spreads
+# RecordingSpec.red_start evenly over each set): with short demo episodes this gives a share of 'traffic'
+# frames near the paper's (32.7%); the rest begin 15-60 m before an intersection
 RED_START = 0.3
 HALF_WIDTH = 0.95  # half the ego's width (m), for the lane and sidewalk intersection columns
 KERB_OFFSET = ROAD_HALF - LANE  # lane centre to the centre line on the left, and to the kerb on the right
@@ -60,16 +61,18 @@ class RecordedFrame:
 
 
 def record_episode(name: str, town_name: str, weather: str, spec: RecordingSpec, mount: Mount, pop: Population,
-                   seed: int, ids: bool = False) -> Iterator[RecordedFrame]:
+                   seed: int, ids: bool = False, red_start: bool | None = None) -> Iterator[RecordedFrame]:
     """Frames of one gaze recording: a human-like drive (the expert, no noise) watched by the Observer.
 
     ids=True also returns each frame's object-id buffer (what the observer used to see what is visible).
+    red_start: begin waiting at a red light (None: with probability RED_START).
     """
     rng = rng_for(seed, f"recording/{name}")
     tw = town(town_name, seed)
     duration = spec.frames / spec.fps
     # the drive outlasts the recording: no destination, as the paper's subjects had none
-    if rng.random() < RED_START:  # the recording begins while waiting at a red light
+    draw = rng.random()  # drawn either way: the rest of the episode's randomness does not depend on red_start
+    if (draw < RED_START) if red_start is None else red_start:  # the recording begins waiting at a red light
         lead_in, red_for = STOP_BEFORE_NODE + 1.0, float(rng.uniform(3.0, 14.0))
     else:
         lead_in, red_for = float(rng.uniform(15.0, 60.0)), None
