@@ -76,6 +76,18 @@ def test_dropout_rates_of_the_reference():
     assert not torch.equal(model(b), model(b))
 
 
+@pytest.mark.parametrize("cls", [CIL, DualBranchCIL])
+def test_dropout_multiplier_scales_every_rate(cls):
+    rates = [m.p for m in cls(0.125, dropout=0.5).modules() if isinstance(m, nn.Dropout) and m.p > 0]
+    assert rates == [0.15, 0.15, 0.25, 0.25, 0.25] + [0.25] * 5
+    model = cls(0.125, dropout=0.0).train()  # no dropout: training-mode passes repeat (batch norm uses the batch)
+    assert not any(m.p > 0 for m in model.modules() if isinstance(m, nn.Dropout))
+    b = _batch(3)
+    torch.testing.assert_close(model(b), model(b))
+    with pytest.raises(ValueError, match="dropout"):
+        cls(0.125, dropout=1.5)
+
+
 def test_dual_branch_uses_both_images_with_separate_weights():
     model = DualBranchCIL(0.125).eval()
     assert model.image_fc[0][0].in_features == 2 * 1024

@@ -54,13 +54,14 @@ class ConvStack(nn.Sequential):
 class BranchedControl(nn.Module):
     """Speed module, joint layer and the five command heads: image features (B, F) -> controls (B, 4)."""
 
-    def __init__(self, image_features: int, width: float = 1.0) -> None:
+    def __init__(self, image_features: int, width: float = 1.0, dropout: float = 1.0) -> None:
         super().__init__()
         speed, joint, head = _scaled(128, width), _scaled(512, width), _scaled(256, width)
-        self.speed = nn.Sequential(_fc(1, speed, 0.5), _fc(speed, speed, 0.5))
-        self.joint = _fc(image_features + speed, joint, 0.5)
+        p = 0.5 * dropout
+        self.speed = nn.Sequential(_fc(1, speed, p), _fc(speed, speed, p))
+        self.joint = _fc(image_features + speed, joint, p)
         self.heads = nn.ModuleList(
-            nn.Sequential(_fc(joint, head, 0.5), _fc(head, head, 0.0), nn.Linear(head, OUTPUTS)) for _ in COMMANDS
+            nn.Sequential(_fc(joint, head, p), _fc(head, head, 0.0), nn.Linear(head, OUTPUTS)) for _ in COMMANDS
         )
 
     def forward(self, features: Tensor, speed: Tensor, command: Tensor) -> Tensor:
@@ -68,6 +69,13 @@ class BranchedControl(nn.Module):
         joint = self.joint(torch.cat([features, self.speed(speed)], dim=1))
         outputs = torch.stack([head(joint) for head in self.heads], dim=1)  # (B, 5, 4); the heads are small
         return outputs[torch.arange(len(command), device=command.device), command]
+
+
+def _check(width: float, dropout: float) -> None:
+    if width <= 0:
+        raise ValueError(f"width: must be > 0, got {width}")
+    if not 0.0 <= dropout <= 1.0:
+        raise ValueError(f"dropout: a multiplier of the reference rates in [0, 1], got {dropout}")
 
 
 def init_cil(module: nn.Module) -> None:
@@ -79,16 +87,19 @@ def init_cil(module: nn.Module) -> None:
 
 
 class CIL(nn.Module):
-    """CIL agent: batch {image (B, 3, 88, 200) in [0, 1], speed (B, 1), command (B,)} -> (B, 4)."""
+    """CIL agent: batch {image (B, 3, 88, 200) in [0, 1], speed (B, 1), command (B,)} -> (B, 4).
 
-    def __init__(self, width: float = 1.0) -> None:
+    `width` scales every layer; `dropout` scales the reference's dropout rates (1: 30% / 50%; 0: none).
+    """
+
+    def __init__(self, width: float = 1.0, dropout: float = 1.0) -> None:
         super().__init__()
-        if width <= 0:
-            raise ValueError(f"width: must be > 0, got {width}")
+        _check(width, dropout)
         self.convs = ConvStack(width)
         fc = _scaled(512, width)
-        self.image_fc = nn.Sequential(_fc(self.convs.out_features, fc, 0.3), _fc(fc, fc, 0.3))
-        self.control = BranchedControl(fc, width)
+        p = 0.3 * dropout
+        self.image_fc = nn.Sequential(_fc(self.convs.out_features, fc, p), _fc(fc, fc, p))
+        self.control = BranchedControl(fc, width, dropout)
         init_cil(self)
 
     def forward(self, batch: dict[str, Tensor]) -> Tensor:
@@ -100,16 +111,16 @@ class CIL(nn.Module):
 class DualBranchCIL(nn.Module):
     """Dual-branch agent: {image, image_masked (B, 3, 88, 200), speed (B, 1), command (B,)} -> (B, 4)."""
 
-    def __init__(self, width: float = 1.0) -> None:
+    def __init__(self, width: float = 1.0, dropout: float = 1.0) -> None:
         super().__init__()
-        if width <= 0:
-            raise ValueError(f"width: must be > 0, got {width}")
+        _check(width, dropout)
         self.convs_raw = ConvStack(width)
         self.convs_masked = ConvStack(width)
         fc = _scaled(512, width)
         n_in = self.convs_raw.out_features + self.convs_masked.out_features
-        self.image_fc = nn.Sequential(_fc(n_in, fc, 0.3), _fc(fc, fc, 0.3))
-        self.control = BranchedControl(fc, width)
+        p = 0.3 * dropout
+        self.image_fc = nn.Sequential(_fc(n_in, fc, p), _fc(fc, fc, p))
+        self.control = BranchedControl(fc, width, dropout)
         init_cil(self)
 
     def forward(self, batch: dict[str, Tensor]) -> Tensor:
