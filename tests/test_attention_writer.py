@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -12,7 +13,7 @@ import pytest
 import torch
 from driving_helpers import write_cil_root
 
-from gazeattn.callbacks.attention_writer import write_sidecar
+from gazeattn.callbacks.attention_writer import SOURCE_FILE, write_sidecar
 from gazeattn.cli import main
 from gazeattn.data import cache as gaze_cache
 from gazeattn.data.driving_clips import ClipBatches, DrivingClipsDataModule, SidecarSampler
@@ -168,3 +169,29 @@ def test_checkpoint_of_another_model_is_refused(setup, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "branch.ckpt: model_class is gazeattn.models.dreyeve.SaliencyBranch" in err
     assert not (root / "attention").exists()
+
+
+def test_maps_of_another_checkpoint_or_mean_map_are_refused(setup, tmp_path, capsys):
+    root, cache, ckpt = setup
+    assert main(_args(root, cache, ckpt)) == 0
+    source = json.loads((root / "attention" / SOURCE_FILE).read_text())
+    assert source["checkpoint_sha256"] == hashlib.sha256(ckpt.read_bytes()).hexdigest()
+    stamps = {p: p.stat().st_mtime_ns for p in (root / "attention").rglob("*.h5")}
+
+    retrained = _checkpoint(tmp_path / "retrained.ckpt", IntentionBranched(**SIZES))
+    with torch.no_grad():  # the same model class, other weights
+        state = torch.load(retrained, weights_only=True)
+        state["state_dict"] = {k: v * 0.5 for k, v in state["state_dict"].items()}
+        torch.save(state, retrained)
+    (root / "attention" / "SeqVal" / "data_00000.h5").unlink()  # one map to redo: it must not mix models
+    assert main(_args(root, cache, retrained)) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith(f"gazeattn: error: {root / 'attention' / SOURCE_FILE}: checkpoint_sha256 is {source['checkpoint_sha256'][:12]}")
+    assert not (root / "attention" / "SeqVal" / "data_00000.h5").exists()
+
+    g = np.zeros((32, 32), np.float32)  # a gaze cache with another mean map G
+    g[0:8, 0:8] = 1.0
+    gaze_cache.write_mean_map(cache / gaze_cache.MEAN_MAP, g / g.sum(), ["ep"], 10)
+    assert main(_args(root, cache, ckpt)) == 2
+    assert "mean_map_sha256 is" in capsys.readouterr().err
+    assert all(p.stat().st_mtime_ns == stamps[p] for p in stamps if p.exists())  # nothing rewritten
