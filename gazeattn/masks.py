@@ -2,13 +2,16 @@
 
     M_hard = I * F            M_soft = lam * I + (1 - lam) * I * F            M_base = I * G
 
-F is the attention map rescaled to [0, 1] by its maximum (a zero map stays zero), G the mean fixation map,
-rescaled the same way. Images are numpy (H, W, C) with maps (H, W), or torch (C, H, W) / (B, C, H, W)
-with maps (H, W) / (B, H, W) (one (H, W) map also masks a whole batch). uint8 in gives uint8 out (rounded, clipped); a float image keeps its dtype.
+F is the attention map rescaled to [0, 1] by its maximum (per image; a zero map stays zero), G the mean
+fixation map, rescaled the same way. Images are numpy (H, W, C) / (B, H, W, C) or torch (C, H, W) /
+(B, C, H, W), with maps (H, W) / (B, H, W) (one (H, W) map also masks a whole batch). uint8 in gives uint8
+out (rounded, clipped); a float image keeps its dtype. `out` (an array or tensor of the image's shape, the
+image itself for in place) receives the result; a batch gives the same values as its images one by one.
 """
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import torch
 
@@ -25,31 +28,56 @@ def _unit_max(attention, batched: bool, lib):
     return attention / lib.where(peak > 0, peak, 1)
 
 
-def _apply(image, attention, lam: float):
+def _apply(image, attention, lam: float, out=None):
     """lam * I + (1 - lam) * I * F with F the max-rescaled attention, in the image's layout and dtype."""
     if not (0.0 <= float(lam) <= 1.0):
         raise ValueError(f"lam: expected a value in [0, 1], got {lam!r}")
+    if out is not None and (type(out) is not type(image) or tuple(out.shape) != tuple(image.shape)):
+        raise ValueError(f"out: expected a {type(image).__name__} of the image's shape, got {type(out).__name__}")
     if isinstance(image, torch.Tensor):
-        return _apply_torch(image, attention, float(lam))
+        result = _apply_torch(image, attention, float(lam))
+        return result if out is None else out.copy_(result)
     if isinstance(image, np.ndarray):
-        return _apply_numpy(image, attention, float(lam))
-    raise ValueError(f"image: expected a numpy array (H, W, C) or a torch tensor (C, H, W) / (B, C, H, W), got {type(image).__name__}")
+        return _apply_numpy(image, attention, float(lam), out)
+    raise ValueError(f"image: expected a numpy array (H, W, C) / (B, H, W, C) or a torch tensor (C, H, W) / (B, C, H, W), got {type(image).__name__}")
 
 
-def _apply_numpy(image: np.ndarray, attention, lam: float) -> np.ndarray:
-    if image.ndim != 3:
-        raise ValueError(f"image: expected a numpy array of shape (H, W, C), got {image.shape}")
+def _channels(gain: np.ndarray, c: int) -> np.ndarray:
+    """(H, W) gain repeated over c channels, (H, W, c) contiguous: the product with the image then runs without
+    a broadcast over its last axis (~2x less CPU here; an exact copy, so the same products)."""
+    if gain.dtype in (np.float32, np.float64):
+        return cv2.merge([gain] * c).reshape(*gain.shape, c)
+    return np.repeat(gain[..., None], c, axis=-1)
+
+
+def _apply_numpy(image: np.ndarray, attention, lam: float, out: np.ndarray | None) -> np.ndarray:
+    if image.ndim not in (3, 4):
+        raise ValueError(f"image: expected a numpy array of shape (H, W, C) or (B, H, W, C), got {image.shape}")
     att = np.asarray(attention)
-    if att.shape != image.shape[:2]:
-        raise ValueError(f"attention: expected shape {image.shape[:2]} to match the image (H, W), got {att.shape}")
+    size = image.shape[-3:-1]
+    allowed = [size, (image.shape[0], *size)] if image.ndim == 4 else [size]
+    if att.shape not in allowed:
+        want = " or ".join(str(a) for a in allowed)
+        raise ValueError(f"attention: expected shape {want} to match the image, got {att.shape}")
     _check_dtype(image.dtype, np.uint8, np.issubdtype(image.dtype, np.floating))
     work = np.float32 if image.dtype in (np.uint8, np.float16, np.float32) else image.dtype
-    f = _unit_max(att.astype(work, copy=False), False, np)
-    gain = (f if lam == 0.0 else lam + (1.0 - lam) * f)[..., None].astype(work, copy=False)
-    out = image.astype(work, copy=False) * gain  # no copies of a float32 image: the loader's hot path
+    f = _unit_max(att.astype(work, copy=False), att.ndim == 3, np)
+    gain = f if lam == 0.0 else lam + (1.0 - lam) * f
+    images, gains = (image, gain) if image.ndim == 4 else (image[None], gain[None])
+    result = out if out is not None and out.dtype == work else np.empty(image.shape, work)  # no float32 copies
+    results = result if image.ndim == 4 else result[None]
+    for j in range(len(images)):  # image by image: each stays in the cache between its reads and writes
+        if j == 0 or gains.ndim == 3:
+            channels = _channels(gains[j] if gains.ndim == 3 else gains, image.shape[-1])
+        np.multiply(images[j], channels, out=results[j])
     if image.dtype == np.uint8:
-        return np.clip(np.rint(out, out=out), 0, 255, out=out).astype(np.uint8)
-    return out.astype(image.dtype, copy=False)
+        np.clip(np.rint(result, out=result), 0, 255, out=result)
+    if result.dtype == image.dtype and (out is None or result is out):
+        return result
+    if out is None:
+        return result.astype(image.dtype)
+    np.copyto(out, result, casting="unsafe")
+    return out
 
 
 def _apply_torch(image: torch.Tensor, attention, lam: float) -> torch.Tensor:
@@ -76,16 +104,16 @@ def _check_dtype(dtype, uint8, floating: bool) -> None:
         raise ValueError(f"image: expected a uint8 or floating dtype, got {dtype}")
 
 
-def hard(image, attention):
-    """M_hard = I * F: the image with everything the attention map (H, W) does not cover blacked out."""
-    return _apply(image, attention, 0.0)
+def hard(image, attention, out=None):
+    """M_hard = I * F: the image with everything the attention map does not cover blacked out."""
+    return _apply(image, attention, 0.0, out)
 
 
-def soft(image, attention, lam: float):
+def soft(image, attention, lam: float, out=None):
     """M_soft = lam * I + (1 - lam) * I * F: the image darkened by the factor lam where attention is low."""
-    return _apply(image, attention, lam)
+    return _apply(image, attention, lam, out)
 
 
-def baseline(image, mean_map):
+def baseline(image, mean_map, out=None):
     """M_base = I * G: the image masked by the data set's mean fixation map G (H, W)."""
-    return _apply(image, mean_map, 0.0)
+    return _apply(image, mean_map, 0.0, out)

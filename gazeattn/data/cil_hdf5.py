@@ -2,8 +2,9 @@
 
 `index_split` scans a split once (shapes and the small `targets` table only, never the images) into a
 `CILIndex` of every (file, row), with episodes reconstructed across consecutive files from jumps in
-game time or position. `CILFrames` reads images lazily, one h5py handle per file and per process, so it
-is safe with DataLoader workers (handles are dropped when pickled and reopened after a fork).
+game time or position. `CILFrames` reads images lazily, one at a time or a batch at once, one h5py handle
+per file and per process, so it is safe with DataLoader workers (handles are dropped when pickled and
+reopened after a fork).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import os
 import re
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -175,18 +177,51 @@ def index_split(
     )
 
 
+def row_offsets(dataset: h5py.Dataset, dtype: np.dtype) -> np.ndarray | None:
+    """(N,) byte offset in the file of each row of an (N, ...) dataset when every row is stored there as the plain
+    bytes of `dtype` (contiguous layout or one unfiltered chunk per row, native byte order), else None."""
+    dtype, n = np.dtype(dtype), dataset.shape[0] if dataset.ndim else 0
+    if dataset.file.driver != "sec2" or dataset.dtype != dtype or not dtype.isnative or n == 0:
+        return None
+    plist = dataset.id.get_create_plist()
+    if plist.get_nfilters() or plist.get_external_count():
+        return None
+    row_bytes = int(np.prod(dataset.shape[1:])) * dtype.itemsize
+    if plist.get_layout() == h5py.h5d.CONTIGUOUS:
+        start = dataset.id.get_offset()
+        return None if start is None else start + row_bytes * np.arange(n, dtype=np.int64)
+    if plist.get_layout() != h5py.h5d.CHUNKED or dataset.chunks != (1, *dataset.shape[1:]):
+        return None
+    offsets = np.full(n, -1, dtype=np.int64)  # -1: a chunk not written (fill value)
+    for k in range(dataset.id.get_num_chunks()):
+        info = dataset.id.get_chunk_info(k)
+        if info.size == row_bytes and not info.filter_mask:
+            offsets[info.chunk_offset[0]] = info.byte_offset
+    return offsets if (offsets >= 0).all() else None
+
+
 class H5Handles:
-    """Lazily opened read-only h5py files, one handle per path and per process (fork- and pickle-safe)."""
+    """Lazily opened read-only h5py files, one handle per path and per process (fork- and pickle-safe).
+
+    `read_rows` reads a batch of rows: where `row_offsets` finds them stored as plain bytes, with one pread per
+    row into the batch array (checked once per dataset against h5py's read of its first and last rows; ~3x less
+    CPU than an h5py read of a row, benchmarks/bench_driving_loader.py), else through h5py.
+    """
 
     def __init__(self) -> None:
         self._files: dict[str, h5py.File] = {}
         self._datasets: dict[tuple[str, str], h5py.Dataset] = {}
+        self._raw: dict[tuple[str, str, str], tuple[int, np.ndarray] | None] = {}
+        self._fds: dict[str, int] = {}
         self._pid = os.getpid()
+
+    def _this_process(self) -> None:
+        if self._pid != os.getpid():  # inherited through a fork: never reuse the parent's handles
+            self._files, self._datasets, self._raw, self._fds, self._pid = {}, {}, {}, {}, os.getpid()
 
     def get(self, path: str | os.PathLike) -> h5py.File:
         """The open handle of `path` in this process."""
-        if self._pid != os.getpid():  # inherited through a fork: never reuse the parent's handles
-            self._files, self._datasets, self._pid = {}, {}, os.getpid()
+        self._this_process()
         key = str(path)
         handle = self._files.get(key)
         if handle is None:
@@ -195,17 +230,55 @@ class H5Handles:
 
     def dataset(self, path: str | os.PathLike, name: str) -> h5py.Dataset:
         """The dataset `name` of `path` (looked up once per process: h5py's name lookup is not free)."""
+        self._this_process()
         key = (str(path), name)
-        if self._pid != os.getpid() or key not in self._datasets:
+        if key not in self._datasets:
             self._datasets[key] = self.get(path)[name]
         return self._datasets[key]
+
+    def _raw_rows(self, path: str, name: str, dtype: np.dtype) -> tuple[int, np.ndarray] | None:
+        """(file descriptor, row offsets) of dataset `name` of `path` read as plain `dtype` bytes, else None."""
+        key = (path, name, dtype.str)
+        if key not in self._raw:
+            dataset = self.dataset(path, name)
+            offsets, raw = row_offsets(dataset, dtype), None
+            if offsets is not None:
+                if path not in self._fds:
+                    self._fds[path] = os.open(path, os.O_RDONLY)
+                fd, buf = self._fds[path], np.empty(dataset.shape[1:], dtype)
+                same = [os.preadv(fd, [buf], int(offsets[r])) == buf.nbytes and buf.tobytes() == dataset[r].tobytes()
+                        for r in (0, len(offsets) - 1)]
+                raw = (fd, offsets) if all(same) else None
+            self._raw[key] = raw
+        return self._raw[key]
+
+    def read_rows(self, paths: Sequence[str | os.PathLike], name: str, file: np.ndarray, row: np.ndarray,
+                  out: np.ndarray) -> np.ndarray:
+        """Row row[j] of dataset `name` of paths[file[j]] into out[j] for every j; out (B, *row shape) C-contiguous.
+
+        Reads go file by file and row by row within a file (sorted), whatever the order of j.
+        """
+        self._this_process()
+        for j in np.lexsort((row, file)):
+            path, r = str(paths[file[j]]), int(row[j])
+            try:
+                raw = self._raw_rows(path, name, out.dtype)
+                if raw is None:
+                    out[j] = self.dataset(path, name)[r]
+                elif os.preadv(raw[0], [out[j]], int(raw[1][r])) != out[j].nbytes:
+                    raise OSError("file shorter than its dataset")
+            except (OSError, KeyError) as err:
+                raise DataError(path, f"'{name}' row {r} unreadable ({err})") from None
+        return out
 
     def close(self) -> None:
         """Close every handle this process opened."""
         if self._pid == os.getpid():
             for handle in self._files.values():
                 handle.close()
-        self._files, self._datasets = {}, {}
+            for fd in self._fds.values():
+                os.close(fd)
+        self._files, self._datasets, self._raw, self._fds = {}, {}, {}, {}
 
     def __getstate__(self) -> dict:
         return {}
@@ -231,6 +304,11 @@ class CILFrames:
     def rgb(self, i: int) -> np.ndarray:
         """Frame i of the index from `rgb`, (88, 200, 3) uint8."""
         return self._read(i, "rgb")
+
+    def rgb_batch(self, indices: np.ndarray) -> np.ndarray:
+        """Frames `indices` of the index from `rgb`, (B, 88, 200, 3) uint8 in that order (the same as `rgb(i)`)."""
+        out = np.empty((len(indices), *IMAGE_SHAPE), np.uint8)
+        return self.handles.read_rows(self.index.files, "rgb", self.index.file[indices], self.index.row[indices], out)
 
     def hires(self, i: int) -> np.ndarray:
         """Frame i from `rgb_hires` when every file has it, else from `rgb`; (H, W, 3) uint8."""

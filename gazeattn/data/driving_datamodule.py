@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Literal
 
@@ -57,11 +58,14 @@ class AttentionMaps:
                 missing[0], f"attention maps missing for {len(missing)} of {len(self.paths)} files "
                 "(run `gazeattn predict --config configs/agents/attention.yaml`)"
             )
+        dtypes = []
         for path, rows in zip(self.paths, index.rows, strict=True):
             with open_h5(path) as f:
                 shape = f["attention"].shape if "attention" in f else None
+                dtypes.append(f["attention"].dtype if shape else None)
             if shape != (rows, *MAP_SHAPE):
                 raise DataError(path, f"'attention' must be ({rows}, 88, 200), got {shape or 'no such dataset'}")
+        self.dtype = np.result_type(*dtypes)  # of a batch: holds every file's values exactly
         self.handles = H5Handles()
 
     def get(self, i: int) -> np.ndarray:
@@ -71,6 +75,11 @@ class AttentionMaps:
             return self.handles.dataset(path, "attention")[int(self.index.row[i])]
         except OSError as err:
             raise DataError(path, f"'attention' row {int(self.index.row[i])} unreadable ({err})") from None
+
+    def batch(self, indices: np.ndarray) -> np.ndarray:
+        """Attention maps of index rows `indices`, (B, 88, 200) in that order (the values of `get(i)`)."""
+        out = np.empty((len(indices), *MAP_SHAPE), self.dtype)
+        return self.handles.read_rows(self.paths, "attention", self.index.file[indices], self.index.row[indices], out)
 
 
 class Photometric:
@@ -103,41 +112,111 @@ class Photometric:
         return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
 
 
-def _batch_tensor(shape: tuple[int, ...]) -> torch.Tensor:
-    """An empty float32 tensor; in a DataLoader worker in shared memory (as default_collate does), so the
-    batch reaches the training process without another copy."""
-    if get_worker_info() is None:
-        return torch.empty(shape, dtype=torch.float32)
-    like = torch.empty(0, dtype=torch.float32)
-    storage = like._typed_storage()._new_shared(int(np.prod(shape)))
-    return like.new(storage).view(shape)
+SCALE = np.float32(1.0 / 255.0)  # uint8 frames to [0, 1]
+CHUNK = 4  # frames converted and masked together: with their temporaries they stay in the L2 cache
 
 
-def collate(samples: list[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:
-    """Batch NumPy samples; (H, W, 3) uint8 images become (B, 3, H, W) float32 in [0, 1] (channels-last strides).
+def _chunks(n: int, size: int = CHUNK) -> list[tuple[int, int]]:
+    return [(start, min(start + size, n)) for start in range(0, n, size)]
 
-    In the workers, with NumPy and one pass per image (scaled straight into the batch array): this keeps
-    the conversion out of the training process, and torch.stack of uint8 was ~20x slower here than
-    np.stack (benchmarks/bench_driving_loader.py). The (B, 3, H, W) tensor is a view of (B, H, W, 3)
-    memory, which convolutions take as it is.
+
+class FloatBatch:
+    """A float32 batch array (B, ...) filled a few rows at a time: compute rows [a, b) into `rows(a, b)`,
+    then `done(a, b)`; `tensor()` is the batch.
+
+    In a DataLoader worker the rows are computed in a small buffer and written with pwrite into a memfd,
+    which the training process maps without another copy. torch's own shared memory (what default_collate
+    uses) is zero-filled and then faulted in here page by page before it is written: ~25% more CPU for a dual
+    batch (benchmarks/bench_driving_loader.py). Outside workers (or without memfd) rows are computed in place.
     """
+
+    def __init__(self, shape: tuple[int, ...]) -> None:
+        self.shape, self._fd = tuple(shape), None
+        self._row_bytes = int(np.prod(shape[1:])) * 4
+        if get_worker_info() is None:
+            self._tensor = torch.empty(shape, dtype=torch.float32)
+        elif hasattr(os, "memfd_create"):
+            fd = os.memfd_create("gazeattn-batch", os.MFD_CLOEXEC)
+            try:
+                os.ftruncate(fd, self._row_bytes * shape[0])
+                storage = torch.UntypedStorage._new_shared_fd_cpu(fd, self._row_bytes * shape[0])  # keeps a dup of fd
+            finally:
+                os.close(fd)
+            self._fd = storage._share_fd_cpu_()[0]
+            self._tensor = torch.empty(0, dtype=torch.float32).set_(storage).view(shape)  # never touched here
+            self._buffer = np.empty((CHUNK, *shape[1:]), np.float32)
+        else:
+            like = torch.empty(0, dtype=torch.float32)
+            self._tensor = like.new(like._typed_storage()._new_shared(int(np.prod(shape)))).view(shape)
+        if self._fd is None:
+            self._array = self._tensor.numpy()
+
+    def rows(self, a: int, b: int) -> np.ndarray:
+        """Where to compute rows [a, b) (at most CHUNK rows)."""
+        return self._array[a:b] if self._fd is None else self._buffer[: b - a]
+
+    def done(self, a: int, b: int) -> None:
+        """Rows [a, b) are computed."""
+        if self._fd is not None:
+            rows = self._buffer[: b - a]
+            if os.pwrite(self._fd, rows, a * self._row_bytes) != rows.nbytes:
+                raise OSError(f"short write of batch rows {a}..{b} to shared memory")
+
+    def tensor(self) -> torch.Tensor:
+        """The batch, (B, ...) float32."""
+        return self._tensor
+
+
+class SampleBatch(Sequence):
+    """The samples of one batch as stacked NumPy arrays {key: (B, ...)}, what `DrivingDataset.__getitems__`
+    returns: a sequence of sample dicts (views) for any collate; `collate` takes the arrays as they are."""
+
+    def __init__(self, arrays: dict[str, np.ndarray]) -> None:
+        self.arrays = arrays
+
+    @classmethod
+    def stack(cls, samples: Sequence[dict[str, np.ndarray]]) -> SampleBatch:
+        """The batch of a list of samples (np.stack per key)."""
+        return samples if isinstance(samples, cls) else cls({k: np.stack([s[k] for s in samples]) for k in samples[0]})
+
+    def __len__(self) -> int:
+        return len(next(iter(self.arrays.values())))
+
+    def __getitem__(self, j: int) -> dict[str, np.ndarray]:
+        return {k: v[j] for k, v in self.arrays.items()}
+
+
+def collate(samples: Sequence[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:
+    """Batch NumPy samples (a list, or a `SampleBatch`); (H, W, 3) uint8 images become (B, 3, H, W) float32
+    in [0, 1] (channels-last strides).
+
+    In the workers, with NumPy, a few images at a time into a `FloatBatch`: this keeps the conversion out of
+    the training process, and torch.stack of uint8 was ~20x slower here than np.stack
+    (benchmarks/bench_driving_loader.py). The (B, 3, H, W) tensor is a view of (B, H, W, 3) memory, which
+    convolutions take as it is.
+    """
+    stacked = samples.arrays if isinstance(samples, SampleBatch) else None
     batch = {}
     for key, first in samples[0].items():
         if first.dtype == np.uint8 and first.ndim == 3:
-            out = _batch_tensor((len(samples), *first.shape))
-            array = out.numpy()
-            for j, s in enumerate(samples):
-                np.multiply(s[key], np.float32(1.0 / 255.0), out=array[j], dtype=np.float32)
-            batch[key] = out.permute(0, 3, 1, 2)
+            out = FloatBatch((len(samples), *first.shape))
+            spans = _chunks(len(samples)) if stacked is not None else _chunks(len(samples), 1)
+            for a, b in spans:
+                images = stacked[key][a:b] if stacked is not None else samples[a][key][None]
+                np.multiply(images, SCALE, out=out.rows(a, b), dtype=np.float32)
+                out.done(a, b)
+            batch[key] = out.tensor().permute(0, 3, 1, 2)
         else:
-            batch[key] = torch.from_numpy(np.stack([s[key] for s in samples]))
+            batch[key] = torch.from_numpy(stacked[key] if stacked is not None else np.stack([s[key] for s in samples]))
     return batch
 
 
 class DrivingDataset(Dataset):
     """Driving samples of the valid rows of an index, as NumPy arrays: {image (88, 200, 3) uint8 (the raw,
     possibly augmented frame), attention (88, 200) for hard/soft/dual, speed (1,) float32, command () int64,
-    target (4,) float32}. `collate` batches them and applies the input's mask to the whole batch at once."""
+    target (4,) float32}. `__getitems__` reads a whole batch at once (the DataLoader's batched fetch) into a
+    `SampleBatch` of the same values; `collate` batches either and applies the input's mask to the whole
+    batch at once."""
 
     def __init__(self, index: CILIndex, input: Input = "raw", lam: float = 0.5,
                  attention: AttentionMaps | None = None, mean_map: np.ndarray | None = None,
@@ -164,28 +243,50 @@ class DrivingDataset(Dataset):
             sample["attention"] = self.attention.get(i)
         return sample
 
-    def _mask(self, image: np.ndarray, sample: dict[str, np.ndarray]) -> np.ndarray:
-        """The input's mask of one (H, W, 3) float image (gazeattn.masks)."""
-        if self.input == "baseline":
-            return masks.baseline(image, self.mean_map)
-        if self.input == "soft":
-            return masks.soft(image, sample["attention"], self.lam)
-        return masks.hard(image, sample["attention"])
+    def __getitems__(self, ks: Sequence[int]) -> SampleBatch:
+        """Samples `ks` as one batch, the values of `[self[k] for k in ks]`: rows read in file order, one
+        pread each where they are plain bytes (gazeattn.data.cil_hdf5.H5Handles.read_rows)."""
+        items = self.items[np.asarray(ks, dtype=np.int64)]
+        images = self.frames.rgb_batch(items)
+        if self.augment is not None:
+            for j, image in enumerate(images):  # in the order of ks: the same draws as one by one
+                images[j] = self.augment(image)
+        arrays = {"image": images, "speed": self.index.speed[items].reshape(-1, 1), "command": self.index.command[items],
+                  "target": self.index.target[items]}
+        if self.input in ("hard", "soft", "dual"):
+            arrays["attention"] = self.attention.batch(items)
+        return SampleBatch(arrays)
 
-    def collate(self, samples: list[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:
+    def collate(self, samples: Sequence[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:
         """The driving batch (docs/design.md): images (B, 3, 88, 200) float in [0, 1], masked as `input` says.
 
-        Masks run per image in NumPy on the float batch (~4x less CPU here than torch on the whole batch).
+        A few frames at a time: converted to float, then masked in place (dual: into `image_masked`) while
+        they are still in the cache; the same values as frame by frame (gazeattn.masks).
         """
-        batch = collate([{k: v for k, v in s.items() if k != "attention"} for s in samples])
+        samples = SampleBatch.stack(samples)
         if self.input == "raw":
-            return batch
-        raw = batch["image"].permute(0, 2, 3, 1).numpy()  # (B, H, W, 3) view of the batch memory
-        out = _batch_tensor(raw.shape)
-        masked = out.numpy()
-        for j, sample in enumerate(samples):
-            masked[j] = self._mask(raw[j], sample)
-        batch["image_masked" if self.input == "dual" else "image"] = out.permute(0, 3, 1, 2)
+            return collate(samples)
+        arrays = samples.arrays
+        images, attention = arrays["image"], arrays.get("attention")
+        rest = collate(SampleBatch({k: v for k, v in arrays.items() if k not in ("image", "attention")}))
+        raw = FloatBatch(images.shape)
+        masked = FloatBatch(images.shape) if self.input == "dual" else raw
+        for a, b in _chunks(len(images)):
+            frames = raw.rows(a, b)
+            np.multiply(images[a:b], SCALE, out=frames, dtype=np.float32)
+            out = masked.rows(a, b)
+            if self.input == "baseline":
+                masks.baseline(frames, self.mean_map, out=out)
+            elif self.input == "soft":
+                masks.soft(frames, attention[a:b], self.lam, out=out)
+            else:
+                masks.hard(frames, attention[a:b], out=out)
+            raw.done(a, b)
+            if masked is not raw:
+                masked.done(a, b)
+        batch = {"image": raw.tensor().permute(0, 3, 1, 2), **rest}
+        if self.input == "dual":
+            batch["image_masked"] = masked.tensor().permute(0, 3, 1, 2)
         return batch
 
 
