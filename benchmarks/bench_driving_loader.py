@@ -1,11 +1,17 @@
 """DrivingDataModule throughput (batch 120, 2 workers, raw and dual) against one CIL training step and
 against a plain loader that opens the HDF5 files for every item. Prints samples/s and the ratios.
 
+Rates are steady-state (after the batches the workers prefetch while starting); beside them the CPU
+seconds per sample of the loader's processes (workers and this one) over the same batches, less sensitive
+than the rates to other processes on the machine. Before timing, the plain loader's batches are checked
+to equal ours (keys, dtypes, shapes, values; `image_masked` to 1/255: the plain loader rounds it to uint8).
+
 Aims (issue 6): loader >= 3x the training rate; >= 5x the plain loader.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import tempfile
 import time
@@ -24,7 +30,8 @@ from gazeattn.data.driving_datamodule import DrivingDataModule, collate  # noqa:
 from gazeattn.models.cil import CIL, DualBranchCIL  # noqa: E402
 from gazeattn.tasks.agent import AgentTask  # noqa: E402
 
-BATCH, WORKERS, FILES, ROWS = 120, 2, 8, 200  # 13 batches of 120: 1 warm-up + 3 windows of 4
+BATCH, WORKERS, FILES, ROWS = 120, 2, 24, 200  # 40 batches of 120: 1 + 4 warm-up, 3 windows of 8
+WARM_UP = 1 + WORKERS * 2  # the first batch, then the ones prefetched meanwhile (prefetch_factor 2)
 
 
 class PlainDataset(Dataset):
@@ -63,18 +70,37 @@ class NaiveDataset(PlainDataset):
         return {key: torch.as_tensor(v) for key, v in out.items()}
 
 
-def rate(loader, windows: int = 3, per_window: int = 4) -> float:
-    """Samples per second: the best of `windows` runs of `per_window` batches after the first (worker
-    start-up excluded; the best, since other processes share this machine's cores)."""
+def _cpu_seconds(pids: list[int]) -> float:
+    """User + system CPU seconds of processes so far (Linux /proc; NaN elsewhere)."""
+    try:
+        ticks = [open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[11:13] for pid in pids]
+    except OSError:
+        return float("nan")
+    return sum(int(u) + int(s) for u, s in ticks) / os.sysconf("SC_CLK_TCK")
+
+
+def rate(loader, windows: int = 3, per_window: int = 8) -> tuple[float, float]:
+    """(samples per second, CPU seconds per sample): the best of `windows` runs of `per_window` batches after
+    the warm-up (the best, since other processes share this machine's cores), and the CPU time of the
+    workers and this process over all of them."""
     it = iter(loader)
-    next(it)
-    best = 0.0
+    for _ in range(WARM_UP):
+        next(it)
+    workers = [w.pid for w in getattr(it, "_workers", [])]
+    cpu = _cpu_seconds(workers) + time.process_time()
+    best, total = 0.0, 0
     for _ in range(windows):
         n, start = 0, time.perf_counter()
         for _ in range(per_window):
             n += len(next(it)["target"])
-        best = max(best, n / (time.perf_counter() - start))
-    return best
+        best, total = max(best, n / (time.perf_counter() - start)), total + n
+    return best, (_cpu_seconds(workers) + time.process_time() - cpu) / total
+
+
+def fetch(dataset, indices: list[int]):
+    """What the DataLoader's fetcher hands to collate: `__getitems__` where the dataset has it."""
+    getitems = getattr(dataset, "__getitems__", None)
+    return getitems(indices) if getitems is not None else [dataset[k] for k in indices]
 
 
 def cpu_per_sample(dataset, collate_fn, batches: int = 4) -> float:
@@ -83,8 +109,17 @@ def cpu_per_sample(dataset, collate_fn, batches: int = 4) -> float:
     order = np.random.default_rng(0).permutation(len(dataset))[: batches * BATCH]
     start = time.process_time()
     for b in range(batches):
-        collate_fn([dataset[int(k)] for k in order[b * BATCH : (b + 1) * BATCH]])
+        collate_fn(fetch(dataset, [int(k) for k in order[b * BATCH : (b + 1) * BATCH]]))
     return (time.process_time() - start) / (batches * BATCH)
+
+
+def check_same(ours: dict, plain: dict) -> None:
+    """The plain loader delivers our batches: same keys, dtypes, shapes and values."""
+    assert list(ours) == list(plain), (list(ours), list(plain))
+    for key in ours:
+        assert ours[key].dtype == plain[key].dtype and ours[key].shape == plain[key].shape, key
+        atol = 1 / 255 + 1e-6 if key == "image_masked" else 1e-6
+        torch.testing.assert_close(ours[key], plain[key], atol=atol, rtol=1e-6, msg=key)
 
 
 def train_rate(model: torch.nn.Module, batch: dict, steps: int = 3) -> float:
@@ -114,18 +149,21 @@ def main() -> None:
             dm.datasets["train"] = dm.dataset("SeqTrain", train=True)
             plain_ds = PlainDataset(root / "SeqTrain", root / "attention" / "SeqTrain" if input == "dual" else None)
             plain_loader = DataLoader(plain_ds, batch_size=BATCH, shuffle=True, num_workers=WORKERS, collate_fn=collate)
-            ours, plain = rate(dm.train_dataloader()), rate(plain_loader)
-            cpu_ours = cpu_per_sample(dm.datasets["train"], dm.datasets["train"].collate)
-            cpu_plain = cpu_per_sample(plain_ds, collate)
+            ds = dm.datasets["train"]
+            some = [int(k) for k in np.random.default_rng(1).permutation(len(ds))[:BATCH]]
+            check_same(ds.collate(fetch(ds, some)), collate(fetch(plain_ds, some)))
+            (ours, cpu_ours), (plain, cpu_plain) = rate(dm.train_dataloader()), rate(plain_loader)
+            in_ours, in_plain = cpu_per_sample(ds, ds.collate), cpu_per_sample(plain_ds, collate)
             naive_ds = NaiveDataset(plain_ds.files[0].parent, plain_ds.attention)
-            naive = rate(DataLoader(naive_ds, batch_size=BATCH, shuffle=True, num_workers=WORKERS))
-            batch = next(iter(DataLoader(dm.datasets["train"], batch_size=BATCH, collate_fn=dm.datasets["train"].collate)))
+            naive, _ = rate(DataLoader(naive_ds, batch_size=BATCH, shuffle=True, num_workers=WORKERS))
+            batch = next(iter(DataLoader(ds, batch_size=BATCH, collate_fn=ds.collate)))
             cls = DualBranchCIL if input == "dual" else CIL
             print(f"{input:5s} loader {ours:6.0f} samples/s; plain per-item-open loader {plain:6.0f} samples/s "
                   f"-> ours/plain {ours / plain:4.1f}x (aim >= 5x); with default_collate {naive:6.0f} samples/s "
                   f"-> {ours / naive:4.1f}x")
-            print(f"{input:5s} CPU per sample, in-process: ours {1e6 * cpu_ours:5.0f} us, plain {1e6 * cpu_plain:5.0f} us "
-                  f"-> plain/ours {cpu_plain / cpu_ours:4.1f}x")
+            print(f"{input:5s} CPU per sample, loader processes: ours {1e6 * cpu_ours:5.0f} us, plain "
+                  f"{1e6 * cpu_plain:5.0f} us -> plain/ours {cpu_plain / cpu_ours:4.1f}x; in-process: ours "
+                  f"{1e6 * in_ours:5.0f} us, plain {1e6 * in_plain:5.0f} us -> {in_plain / in_ours:4.1f}x")
             for width in (1.0, 0.125):
                 train = train_rate(cls(width), batch)
                 print(f"{input:5s} width {width:<5g} training {train:6.0f} samples/s -> delivered/training "

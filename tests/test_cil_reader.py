@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from driving_helpers import write_cil_split
 
-from gazeattn.data.cil_hdf5 import CILFrames, episode_starts, index_split
+from gazeattn.data.cil_hdf5 import CILFrames, episode_starts, index_split, row_offsets
 from gazeattn.errors import DataError
 
 
@@ -100,3 +100,52 @@ def test_bad_files_name_the_file(tmp_path):
     with pytest.raises(DataError, match="no data_"):
         (tmp_path / "empty").mkdir()
         index_split(tmp_path / "empty")
+
+
+@pytest.mark.parametrize("layout", ["contiguous", "chunk per row", "gzip chunks"])
+def test_batch_reads_equal_row_reads_in_every_layout(tmp_path, layout):
+    paths = write_cil_split(tmp_path, n_files=3, rows=10)
+    if layout != "contiguous":  # rewrite rgb as the synthetic world and the attention writer store frames
+        for path in paths:
+            with h5py.File(path, "r+") as f:
+                rgb = f["rgb"][()]
+                del f["rgb"]
+                f.create_dataset("rgb", data=rgb, chunks=(1, 88, 200, 3),
+                                 compression="gzip" if layout == "gzip chunks" else None)
+    index = index_split(tmp_path)
+    frames = CILFrames(index)
+    with h5py.File(paths[0], "r") as f:
+        offsets = row_offsets(f["rgb"], np.uint8)
+    assert (offsets is None) == (layout == "gzip chunks")  # gzip: read through h5py
+    order = np.array([25, 3, 12, 9, 10, 29, 0, 3])  # across file boundaries, unsorted, a repeat
+    batch = frames.rgb_batch(order)
+    assert batch.dtype == np.uint8 and batch.shape == (8, 88, 200, 3)
+    for j, i in enumerate(order):
+        np.testing.assert_array_equal(batch[j], frames.rgb(int(i)))
+    clone = pickle.loads(pickle.dumps(frames))
+    assert clone.handles._fds == {} and clone.handles._raw == {}  # descriptors never travel either
+    np.testing.assert_array_equal(clone.rgb_batch(order), batch)
+
+
+def test_row_offsets_refuses_other_dtypes_and_layouts(tmp_path):
+    with h5py.File(tmp_path / "x.h5", "w") as f:
+        f["u8"] = np.arange(24, dtype=np.uint8).reshape(4, 6)
+        f.create_dataset("chunks2", data=np.zeros((4, 6), np.uint8), chunks=(2, 6))
+        f.create_dataset("empty", shape=(4, 6), dtype=np.uint8, chunks=(1, 6))  # chunks never written
+        f["big_endian"] = np.zeros((4, 6), ">f2")
+    with h5py.File(tmp_path / "x.h5", "r") as f:
+        assert row_offsets(f["u8"], np.uint8) is not None
+        assert row_offsets(f["u8"], np.float32) is None
+        assert row_offsets(f["chunks2"], np.uint8) is None
+        assert row_offsets(f["empty"], np.uint8) is None
+        assert row_offsets(f["big_endian"], np.dtype(">f2")) is None
+
+
+def test_batch_read_of_a_truncated_file_names_it(tmp_path):
+    paths = write_cil_split(tmp_path, n_files=2, rows=10)
+    frames = CILFrames(index_split(tmp_path))
+    frames.rgb_batch(np.array([1, 15]))  # handles and descriptors open
+    data = paths[1].read_bytes()
+    paths[1].write_bytes(data[: len(data) // 2])
+    with pytest.raises(DataError, match=r"data_00001\.h5: 'rgb' row 9 unreadable"):
+        frames.rgb_batch(np.array([1, 19]))

@@ -8,6 +8,7 @@ import pytest
 import torch
 from driving_helpers import write_attention, write_cil_root, write_mean_map
 
+from gazeattn import masks
 from gazeattn.data.driving_datamodule import DrivingDataModule, Photometric
 from gazeattn.errors import DataError
 
@@ -71,14 +72,91 @@ def test_masks_follow_the_paper(root, input):
         torch.testing.assert_close(batch["image"], _chw(rgb / 255.0))
 
 
-def test_workers_give_the_same_batches(root):
-    dm0 = DrivingDataModule(str(root), input="dual", batch_size=5, num_workers=0)
-    dm2 = DrivingDataModule(str(root), input="dual", batch_size=5, num_workers=2)
-    dm0.setup("test")
-    dm2.setup("test")
-    for a, b in zip(dm0.test_dataloader(), dm2.test_dataloader(), strict=True):
+@pytest.mark.parametrize("input", ["raw", "dual"])
+def test_workers_give_the_same_batches(root, input):
+    dm0 = DrivingDataModule(str(root), input=input, batch_size=5, num_workers=0)
+    dm2 = DrivingDataModule(str(root), input=input, batch_size=5, num_workers=2)
+    dm0.setup("fit")
+    dm2.setup("fit")
+    for a, b in zip(dm0.train_dataloader(), dm2.train_dataloader(), strict=True):  # same order, same values
+        assert list(a) == list(b)
         for key in a:
-            torch.testing.assert_close(a[key], b[key])
+            assert b[key].dtype == a[key].dtype and b[key].stride() == a[key].stride(), key
+            assert torch.equal(a[key], b[key]), key
+        assert b["image"].is_shared()  # the workers' batches reach this process in shared memory
+
+
+@pytest.fixture()
+def mixed_root(tmp_path):
+    """3 train files of 10 rows: NaN targets in rows 9 (file 0) and 10, 14 (file 1); varied maps, one all zero,
+    float16 maps in file 2 (what `AttentionWriter(dtype: float16)` writes)."""
+    root = write_cil_root(tmp_path / "cil", train_files=3, val_files=1, rows=10)
+    for name, rows in (("data_00000.h5", [9]), ("data_00001.h5", [0, 4])):
+        with h5py.File(root / "SeqTrain" / name, "r+") as f:
+            t = f["targets"][()]
+            t[rows, 2] = np.nan
+            f["targets"][...] = t
+
+    def maps(path, n):
+        m = np.random.default_rng(int(path.stem[-1])).integers(0, 256, (n, 88, 200)).astype(np.uint8)
+        m[5] = 0
+        return (m / 255).astype(np.float16) if path.name == "data_00002.h5" else m
+
+    write_attention(root, "SeqTrain", maps_for=maps)
+    write_attention(root, "SeqVal")
+    write_mean_map(root)
+    return root
+
+
+@pytest.mark.parametrize("input", ["raw", "hard", "soft", "baseline", "dual"])
+def test_batched_fetch_gives_the_per_item_batches(mixed_root, input):
+    dm = DrivingDataModule(str(mixed_root), input=input, lam=0.3, batch_size=8, num_workers=0)
+    with pytest.warns(UserWarning, match="3 frames with NaN targets skipped"):
+        dm.setup("fit")
+    ds = dm.datasets["train"]
+    assert len(ds) == 27 and 9 not in ds.items and 10 not in ds.items and 14 not in ds.items
+    ks = [20, 3, 8, 9, 26, 12, 0, 8, 17]  # across the three files and the skipped rows, unsorted, a repeat
+    fetched = ds.__getitems__(ks)
+    singles = [ds[k] for k in ks]
+    assert len(fetched) == len(ks)
+    for a, b in zip(fetched, singles, strict=True):  # still a sequence of the per-item samples
+        assert list(a) == list(b)
+        for key in a:
+            assert np.asarray(a[key]).dtype == np.asarray(b[key]).dtype or key == "attention", key
+            np.testing.assert_array_equal(a[key], b[key])
+    batched, per_item = ds.collate(fetched), ds.collate(singles)
+    assert list(batched) == list(per_item)
+    for key, value in per_item.items():
+        assert batched[key].dtype == value.dtype and batched[key].stride() == value.stride(), key
+        assert torch.equal(batched[key], value), key
+    assert torch.isfinite(batched["target"]).all()
+    # the frames and masks frame by frame, as the loader computed them before batching: bit for bit
+    frames = [s["image"].astype(np.float32) * np.float32(1 / 255) for s in singles]
+    masked = {"raw": lambda f, s: f, "hard": lambda f, s: masks.hard(f, s["attention"]),
+              "soft": lambda f, s: masks.soft(f, s["attention"], 0.3), "dual": lambda f, s: f,
+              "baseline": lambda f, s: masks.baseline(f, ds.mean_map)}[input]
+    want = np.stack([masked(f, s) for f, s in zip(frames, singles, strict=True)])
+    assert torch.equal(batched["image"], torch.from_numpy(want).permute(0, 3, 1, 2))
+    if input == "dual":
+        want = np.stack([masks.hard(f, s["attention"]) for f, s in zip(frames, singles, strict=True)])
+        assert torch.equal(batched["image_masked"], torch.from_numpy(want).permute(0, 3, 1, 2))
+
+
+def test_loaders_use_the_batched_fetch_in_their_order(mixed_root, monkeypatch):
+    dm = DrivingDataModule(str(mixed_root), input="dual", batch_size=8, num_workers=0)
+    with pytest.warns(UserWarning):
+        dm.setup("fit")
+    ds = dm.datasets["train"]
+    calls = []
+    fetch = ds.__getitems__
+    monkeypatch.setattr(ds, "__getitems__", lambda ks: calls.append(list(ks)) or fetch(ks))
+    loader = dm.train_dataloader()
+    order = list(loader.sampler)
+    for b, batch in enumerate(loader):
+        want = ds.collate([ds[k] for k in order[8 * b : 8 * (b + 1)]])
+        for key in want:
+            assert torch.equal(batch[key], want[key]), (b, key)
+    assert b == 3 and calls == [order[i : i + 8] for i in range(0, 27, 8)]  # one call per batch
 
 
 def test_nan_rows_are_not_sampled(tmp_path):

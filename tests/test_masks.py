@@ -85,6 +85,45 @@ def test_torch_matches_numpy_and_keeps_float_dtype():
     assert half.dtype == torch.float64
 
 
+@pytest.mark.parametrize("dtype", [np.uint8, np.float32, np.float64])
+def test_numpy_batch_equals_its_images_one_by_one(dtype):
+    rng = np.random.default_rng(3)
+    imgs = rng.integers(0, 256, (4, 5, 7, 3)).astype(dtype)
+    if dtype != np.uint8:
+        imgs /= 255
+    att = rng.integers(0, 256, (4, 5, 7)).astype(np.uint8)
+    att[2] = 0  # a zero map stays zero, also in a batch
+    for mask, args in ((masks.hard, ()), (masks.soft, (0.3,))):
+        got = mask(imgs, att, *args)
+        assert got.dtype == dtype and got.shape == imgs.shape
+        for j in range(4):  # bit for bit: each image rescaled by its own maximum
+            np.testing.assert_array_equal(got[j], mask(imgs[j], att[j], *args))
+    g = rng.random((5, 7))  # one map for the whole batch
+    got = masks.baseline(imgs, g)
+    for j in range(4):
+        np.testing.assert_array_equal(got[j], masks.baseline(imgs[j], g))
+
+
+def test_out_receives_the_result_also_in_place():
+    rng = np.random.default_rng(4)
+    img = rng.random((3, 5, 7, 3)).astype(np.float32)
+    att = rng.random((3, 5, 7))
+    want = masks.soft(img, att, 0.25)
+    out = np.empty_like(img)
+    assert masks.soft(img, att, 0.25, out=out) is out
+    np.testing.assert_array_equal(out, want)
+    same = img.copy()
+    assert masks.soft(same, att, 0.25, out=same) is same  # in place
+    np.testing.assert_array_equal(same, want)
+    u8 = (img * 255).astype(np.uint8)
+    out8 = np.empty_like(u8)
+    np.testing.assert_array_equal(masks.hard(u8, att, out=out8), masks.hard(u8, att))
+    t = torch.from_numpy(img[0]).permute(2, 0, 1)
+    tout = torch.empty_like(t)
+    assert masks.hard(t, torch.from_numpy(att[0]), out=tout) is tout
+    torch.testing.assert_close(tout, masks.hard(t, torch.from_numpy(att[0])))
+
+
 @pytest.mark.parametrize(
     "call, name",
     [
@@ -96,6 +135,9 @@ def test_torch_matches_numpy_and_keeps_float_dtype():
         (lambda: masks.hard([[1, 2]], ATT), "image"),
         (lambda: masks.hard(torch.zeros(2, 3, 2, 2), torch.zeros(3, 2, 2)), "attention"),
         (lambda: masks.hard(torch.zeros(3, 2), torch.zeros(3, 2)), "image"),
+        (lambda: masks.hard(np.zeros((2, 2, 2, 3)), np.zeros((3, 2, 2))), "attention"),
+        (lambda: masks.hard(image(), ATT, out=np.zeros((2, 2, 2))), "out"),
+        (lambda: masks.hard(image(), ATT, out=torch.zeros(2, 2, 3)), "out"),
     ],
 )
 def test_bad_input_names_the_argument(call, name):
