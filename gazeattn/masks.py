@@ -42,11 +42,13 @@ def _apply(image, attention, lam: float, out=None):
     raise ValueError(f"image: expected a numpy array (H, W, C) / (B, H, W, C) or a torch tensor (C, H, W) / (B, C, H, W), got {type(image).__name__}")
 
 
-def _channels(gain: np.ndarray, c: int) -> np.ndarray:
-    """(H, W) gain repeated over c channels, (H, W, c) contiguous: the product with the image then runs without
-    a broadcast over its last axis (~2x less CPU here; an exact copy, so the same products)."""
+def _channels(gain: np.ndarray, c: int, out: np.ndarray) -> np.ndarray:
+    """(H, W) gain repeated over c channels, (H, W, c) contiguous (in `out` where cv2 can): the product with the
+    image then runs without a broadcast over its last axis (~2x less CPU here; an exact copy, the same products)."""
+    if c == 1:
+        return gain[..., None]
     if gain.dtype in (np.float32, np.float64):
-        return cv2.merge([gain] * c).reshape(*gain.shape, c)
+        return cv2.merge([gain] * c, dst=out)
     return np.repeat(gain[..., None], c, axis=-1)
 
 
@@ -66,9 +68,14 @@ def _apply_numpy(image: np.ndarray, attention, lam: float, out: np.ndarray | Non
     images, gains = (image, gain) if image.ndim == 4 else (image[None], gain[None])
     result = out if out is not None and out.dtype == work else np.empty(image.shape, work)  # no float32 copies
     results = result if image.ndim == 4 else result[None]
+    one_map = gains.ndim == 2  # one (H, W) map for the whole batch
+    # the repeated gain goes into the result row it multiplies, unless that row is the image (in place)
+    scratch = np.empty(image.shape[-3:], work) if one_map or np.may_share_memory(image, result) else None
     for j in range(len(images)):  # image by image: each stays in the cache between its reads and writes
-        if j == 0 or gains.ndim == 3:
-            channels = _channels(gains[j] if gains.ndim == 3 else gains, image.shape[-1])
+        if scratch is None:
+            channels = _channels(gains[j], image.shape[-1], out=results[j])
+        elif j == 0 or not one_map:
+            channels = _channels(gains if one_map else gains[j], image.shape[-1], out=scratch)
         np.multiply(images[j], channels, out=results[j])
     if image.dtype == np.uint8:
         np.clip(np.rint(result, out=result), 0, 255, out=result)

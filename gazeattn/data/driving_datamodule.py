@@ -113,7 +113,7 @@ class Photometric:
 
 
 SCALE = np.float32(1.0 / 255.0)  # uint8 frames to [0, 1]
-CHUNK = 4  # frames converted and masked together: with their temporaries they stay in the L2 cache
+CHUNK = 2  # frames converted and masked together: with their temporaries they stay in the L2 cache
 
 
 def _chunks(n: int, size: int = CHUNK) -> list[tuple[int, int]]:
