@@ -72,13 +72,13 @@ def test_masks_follow_the_paper(root, input):
         torch.testing.assert_close(batch["image"], _chw(rgb / 255.0))
 
 
-@pytest.mark.parametrize("input", ["raw", "dual"])
-def test_workers_give_the_same_batches(root, input):
-    dm0 = DrivingDataModule(str(root), input=input, batch_size=5, num_workers=0)
-    dm2 = DrivingDataModule(str(root), input=input, batch_size=5, num_workers=2)
+@pytest.mark.parametrize("input, augment", [("raw", True), ("dual", False)])
+def test_workers_give_the_same_batches(root, input, augment):
+    dm0 = DrivingDataModule(str(root), input=input, batch_size=5, num_workers=0, augment=augment)
+    dm2 = DrivingDataModule(str(root), input=input, batch_size=5, num_workers=2, augment=augment)
     dm0.setup("fit")
     dm2.setup("fit")
-    for a, b in zip(dm0.train_dataloader(), dm2.train_dataloader(), strict=True):  # same order, same values
+    for a, b in zip(dm0.train_dataloader(), dm2.train_dataloader(), strict=True):  # same order, values, draws
         assert list(a) == list(b)
         for key in a:
             assert b[key].dtype == a[key].dtype and b[key].stride() == a[key].stride(), key
@@ -180,8 +180,26 @@ def test_augmentation_off_by_default_and_changes_frames_when_on(root):
     torch.testing.assert_close(plain["image"], _first_batch(root, "raw", split="val")["image"])
     frame = np.full((88, 200, 3), 120, np.uint8)
     aug = Photometric(p=1.0)
-    out = aug(frame)
+    out = aug(frame, 7)
     assert out.shape == frame.shape and out.dtype == np.uint8 and not np.array_equal(out, frame)
+    np.testing.assert_array_equal(aug(frame, 7), out)  # a function of (seed, key), not of what ran before
+    assert not np.array_equal(aug(frame, 8), out) and not np.array_equal(Photometric(p=1.0, seed=1)(frame, 7), out)
+
+
+def test_augmented_samples_follow_their_keys(root):
+    dm = DrivingDataModule(str(root), input="dual", batch_size=4, num_workers=0, augment=True)
+    dm.setup("fit")
+    ds, n = dm.datasets["train"], len(dm.datasets["train"])
+    keys = list(dm.train_dataloader().sampler)
+    assert sorted(k % n for k in keys) == list(range(n))
+    ks = [3, n + 3, 2 * n + 5, 5]  # one sample in epochs 0, 1, 2: the same row, other draws
+    batched, single = ds.collate(ds.__getitems__(ks)), ds.collate([ds[k] for k in ks])
+    for key in single:
+        assert torch.equal(batched[key], single[key]), key
+    assert torch.equal(batched["target"][0], batched["target"][1])
+    assert not torch.equal(batched["image"][0], batched["image"][1])
+    again = ds.collate(ds.__getitems__(ks[::-1]))  # another order, another process: the same frames
+    assert torch.equal(again["image"].flip(0), batched["image"])
 
 
 def test_missing_and_wrong_sidecars(tmp_path):

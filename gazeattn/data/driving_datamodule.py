@@ -21,7 +21,7 @@ from torch.utils.data import DataLoader, Dataset, get_worker_info
 
 from gazeattn import masks
 from gazeattn.data.cil_hdf5 import CILFrames, CILIndex, H5Handles, index_split, open_h5
-from gazeattn.data.resumable import ResumableTraining
+from gazeattn.data.resumable import ResumableTraining, run_seed
 from gazeattn.errors import DataError
 
 Input = Literal["raw", "hard", "soft", "baseline", "dual"]
@@ -83,23 +83,20 @@ class AttentionMaps:
 
 
 class Photometric:
-    """CIL-style photometric augmentation of an (H, W, 3) uint8 frame: brightness, contrast, blur, noise."""
+    """CIL-style photometric augmentation of an (H, W, 3) uint8 frame: brightness, contrast, blur, noise.
+
+    The draws of a frame come from (seed, key), the key its EpochSampler key (`epoch * n + index`): the same
+    whatever ran before, in any worker, so a resumed fit augments as the uninterrupted one.
+    """
 
     def __init__(self, p: float = 0.5, brightness: float = 0.2, contrast: float = 0.3, blur: float = 1.5,
-                 noise: float = 0.03) -> None:
+                 noise: float = 0.03, seed: int = 0) -> None:
         self.p, self.brightness, self.contrast, self.blur, self.noise = p, brightness, contrast, blur, noise
-        self._rng: np.random.Generator | None = None
-        self._pid = -1
+        self.seed = seed
 
-    def rng(self) -> np.random.Generator:
-        """A generator per process, seeded from torch's (per-worker) seed, so runs repeat with the same seed."""
-        if self._pid != os.getpid():
-            self._rng, self._pid = np.random.default_rng(torch.initial_seed()), os.getpid()
-        return self._rng
-
-    def __call__(self, rgb: np.ndarray) -> np.ndarray:
-        """Augmented copy of an (H, W, 3) uint8 frame."""
-        rng = self.rng()
+    def __call__(self, rgb: np.ndarray, key: int) -> np.ndarray:
+        """Augmented copy of an (H, W, 3) uint8 frame, drawn from (seed, key)."""
+        rng = np.random.default_rng([self.seed % 2**64, int(key)])
         img = rgb.astype(np.float32) / 255.0
         if rng.random() < self.p:
             img = img + rng.uniform(-self.brightness, self.brightness)
@@ -214,9 +211,9 @@ def collate(samples: Sequence[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]
 class DrivingDataset(Dataset):
     """Driving samples of the valid rows of an index, as NumPy arrays: {image (88, 200, 3) uint8 (the raw,
     possibly augmented frame), attention (88, 200) for hard/soft/dual, speed (1,) float32, command () int64,
-    target (4,) float32}. `__getitems__` reads a whole batch at once (the DataLoader's batched fetch) into a
-    `SampleBatch` of the same values; `collate` batches either and applies the input's mask to the whole
-    batch at once."""
+    target (4,) float32}. Key k is the sample `k % len` (an EpochSampler key), augmented from k.
+    `__getitems__` reads a whole batch at once (the DataLoader's batched fetch) into a `SampleBatch` of the
+    same values; `collate` batches either and applies the input's mask to the whole batch at once."""
 
     def __init__(self, index: CILIndex, input: Input = "raw", lam: float = 0.5,
                  attention: AttentionMaps | None = None, mean_map: np.ndarray | None = None,
@@ -233,10 +230,10 @@ class DrivingDataset(Dataset):
         return len(self.items)
 
     def __getitem__(self, k: int) -> dict[str, np.ndarray]:
-        i = int(self.items[k])
+        i = int(self.items[k % len(self.items)])
         rgb = self.frames.rgb(i)
         if self.augment is not None:
-            rgb = self.augment(rgb)
+            rgb = self.augment(rgb, k)
         sample = {"image": rgb, "speed": self.index.speed[i : i + 1], "command": self.index.command[i],
                   "target": self.index.target[i]}
         if self.input in ("hard", "soft", "dual"):
@@ -246,11 +243,11 @@ class DrivingDataset(Dataset):
     def __getitems__(self, ks: Sequence[int]) -> SampleBatch:
         """Samples `ks` as one batch, the values of `[self[k] for k in ks]`: rows read in file order, one
         pread each where they are plain bytes (gazeattn.data.cil_hdf5.H5Handles.read_rows)."""
-        items = self.items[np.asarray(ks, dtype=np.int64)]
+        items = self.items[np.asarray(ks, dtype=np.int64) % len(self.items)]
         images = self.frames.rgb_batch(items)
         if self.augment is not None:
-            for j, image in enumerate(images):  # in the order of ks: the same draws as one by one
-                images[j] = self.augment(image)
+            for j, (image, k) in enumerate(zip(images, ks, strict=True)):
+                images[j] = self.augment(image, k)
         arrays = {"image": images, "speed": self.index.speed[items].reshape(-1, 1), "command": self.index.command[items],
                   "target": self.index.target[items]}
         if self.input in ("hard", "soft", "dual"):
@@ -326,7 +323,7 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
         index = index_split(self.root / split, speed_factor=hp.speed_factor)
         attention = AttentionMaps(index, self.attention_root, split) if hp.input in ("hard", "soft", "dual") else None
         mean_map = read_mean_map(self.attention_root) if hp.input == "baseline" else None
-        augment = Photometric() if train and hp.augment else None
+        augment = Photometric(seed=run_seed()) if train and hp.augment else None
         return DrivingDataset(index, hp.input, hp.lam, attention, mean_map, augment)
 
     def setup(self, stage: str) -> None:
@@ -340,7 +337,7 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
 
     def _loader(self, name: str, shuffle: bool) -> DataLoader:
         workers, dataset, batch = self.hparams.num_workers, self.datasets[name], self.hparams.batch_size
-        sampler = self.train_sampler(len(dataset), batch) if shuffle else None  # resumable order
+        sampler = self.train_sampler(len(dataset), batch, keys=True) if shuffle else None  # resumable order
         return DataLoader(dataset, batch_size=batch, sampler=sampler,
                           num_workers=workers, persistent_workers=workers > 0,
                           collate_fn=self.datasets[name].collate)
