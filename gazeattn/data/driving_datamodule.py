@@ -123,20 +123,21 @@ class FloatBatch:
 
     In a DataLoader worker the rows are computed in a small buffer and written with pwrite into a memfd,
     which the training process maps without another copy. torch's own shared memory (what default_collate
-    uses) is zero-filled and then faulted in here page by page before it is written: ~25% more CPU for a dual
+    uses) is zero-filled and then faulted in here page by page before it is written: ~20% more CPU for a dual
     batch (benchmarks/bench_driving_loader.py). Outside workers (or without memfd) rows are computed in place.
     """
 
     def __init__(self, shape: tuple[int, ...]) -> None:
         self.shape, self._fd = tuple(shape), None
         self._row_bytes = int(np.prod(shape[1:])) * 4
-        if get_worker_info() is None:
+        nbytes = self._row_bytes * shape[0]
+        if get_worker_info() is None or nbytes == 0:
             self._tensor = torch.empty(shape, dtype=torch.float32)
-        elif hasattr(os, "memfd_create"):
+        elif hasattr(os, "memfd_create") and hasattr(torch.UntypedStorage, "_new_shared_fd_cpu"):
             fd = os.memfd_create("gazeattn-batch", os.MFD_CLOEXEC)
             try:
-                os.ftruncate(fd, self._row_bytes * shape[0])
-                storage = torch.UntypedStorage._new_shared_fd_cpu(fd, self._row_bytes * shape[0])  # keeps a dup of fd
+                os.ftruncate(fd, nbytes)
+                storage = torch.UntypedStorage._new_shared_fd_cpu(fd, nbytes)  # maps a dup of fd, kept with it
             finally:
                 os.close(fd)
             self._fd = storage._share_fd_cpu_()[0]
