@@ -86,6 +86,21 @@ def test_workers_give_the_same_batches(root, input, augment):
         assert b["image"].is_shared()  # the workers' batches reach this process in shared memory
 
 
+def test_workers_under_the_file_system_sharing_strategy(root):
+    """Batches built in workers also travel when torch shares tensors by file name (no memfd storages then)."""
+    before = torch.multiprocessing.get_sharing_strategy()
+    torch.multiprocessing.set_sharing_strategy("file_system")
+    try:
+        dm0 = DrivingDataModule(str(root), input="dual", batch_size=5, num_workers=0)
+        dm2 = DrivingDataModule(str(root), input="dual", batch_size=5, num_workers=2)
+        dm0.setup("fit")
+        dm2.setup("fit")
+        for a, b in zip(dm0.train_dataloader(), dm2.train_dataloader(), strict=True):
+            assert all(torch.equal(a[key], b[key]) for key in a)
+    finally:
+        torch.multiprocessing.set_sharing_strategy(before)
+
+
 @pytest.fixture()
 def mixed_root(tmp_path):
     """3 train files of 10 rows: NaN targets in rows 9 (file 0) and 10, 14 (file 1); varied maps, one all zero,
