@@ -95,18 +95,25 @@ class Photometric:
         self.seed = seed
 
     def __call__(self, rgb: np.ndarray, key: int) -> np.ndarray:
-        """Augmented copy of an (H, W, 3) uint8 frame, drawn from (seed, key)."""
+        """Augmented copy of an (H, W, 3) uint8 frame, drawn from (seed, key); float32 and in place throughout."""
         rng = np.random.default_rng([self.seed % 2**64, int(key)])
-        img = rgb.astype(np.float32) / 255.0
+        img = np.multiply(rgb, np.float32(1.0 / 255.0), dtype=np.float32)
         if rng.random() < self.p:
-            img = img + rng.uniform(-self.brightness, self.brightness)
+            img += np.float32(rng.uniform(-self.brightness, self.brightness))
         if rng.random() < self.p:
-            img = (img - img.mean()) * rng.uniform(1 - self.contrast, 1 + self.contrast) + img.mean()
+            mean, gain = img.mean(), np.float32(rng.uniform(1 - self.contrast, 1 + self.contrast))
+            img -= mean
+            img *= gain
+            img += mean
         if rng.random() < self.p:
             img = cv2.GaussianBlur(img, (0, 0), rng.uniform(0.1, self.blur))
         if rng.random() < self.p:
-            img = img + rng.normal(0.0, self.noise, img.shape).astype(np.float32)
-        return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
+            noise = rng.standard_normal(img.shape, dtype=np.float32)
+            noise *= np.float32(self.noise)
+            img += noise
+        img *= np.float32(255.0)
+        np.clip(np.rint(img, out=img), 0, 255, out=img)
+        return img.astype(np.uint8)
 
 
 SCALE = np.float32(1.0 / 255.0)  # uint8 frames to [0, 1]
