@@ -82,6 +82,9 @@ class AttentionMaps:
         return self.handles.read_rows(self.paths, "attention", self.index.file[indices], self.index.row[indices], out)
 
 
+SCALE = np.float32(1.0 / 255.0)  # uint8 frames to [0, 1]
+
+
 class Photometric:
     """CIL-style photometric augmentation of an (H, W, 3) uint8 frame: brightness, contrast, blur, noise.
 
@@ -97,7 +100,7 @@ class Photometric:
     def __call__(self, rgb: np.ndarray, key: int) -> np.ndarray:
         """Augmented copy of an (H, W, 3) uint8 frame, drawn from (seed, key); float32 and in place throughout."""
         rng = np.random.default_rng([self.seed % 2**64, int(key)])
-        img = np.multiply(rgb, np.float32(1.0 / 255.0), dtype=np.float32)
+        img = np.multiply(rgb, SCALE, dtype=np.float32)
         if rng.random() < self.p:
             img += np.float32(rng.uniform(-self.brightness, self.brightness))
         if rng.random() < self.p:
@@ -116,7 +119,6 @@ class Photometric:
         return img.astype(np.uint8)
 
 
-SCALE = np.float32(1.0 / 255.0)  # uint8 frames to [0, 1]
 CHUNK = 2  # frames converted and masked together: with their temporaries they stay in the L2 cache
 
 
@@ -135,7 +137,7 @@ class FloatBatch:
     """
 
     def __init__(self, shape: tuple[int, ...]) -> None:
-        self.shape, self._fd = tuple(shape), None
+        self._fd = None
         self._row_bytes = int(np.prod(shape[1:])) * 4
         nbytes = self._row_bytes * shape[0]
         if get_worker_info() is None or nbytes == 0:
