@@ -1,10 +1,16 @@
 """DrivingDataModule throughput (batch 120, 2 workers, raw and dual) against one CIL training step and
 against a plain loader that opens the HDF5 files for every item. Prints samples/s and the ratios.
 
+Our loaders deliver uint8 frames (and maps); the conversion to float and the masks run after the transfer
+to the training device (`DrivingDataModule.on_after_batch_transfer`): the training rate here includes that
+work, on this CPU, and its share of a step is printed. The plain loader shares our collate (the same batch:
+the ratio is the per-item opens alone); the "as usually written" one converts and masks every item to float
+in the workers and batches with default_collate (the agents' batch straight from the loader).
+
 Rates are steady-state (after the batches the workers prefetch while starting); beside them the CPU
 seconds per sample of the loader's processes (workers and this one) over the same batches, less sensitive
 than the rates to other processes on the machine. Before timing, the plain loader's batches are checked
-to equal ours (keys, dtypes, shapes, values; `image_masked` to 1/255: the plain loader rounds it to uint8).
+to equal ours, and the usual one's to equal ours after the transfer hook (keys, dtypes, shapes, values).
 
 Aims (issue 6): loader >= 3x the training rate; >= 5x the plain loader.
 """
@@ -26,7 +32,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from driving_helpers import write_attention, write_cil_split  # noqa: E402
 
 from gazeattn import masks  # noqa: E402
-from gazeattn.data.driving_datamodule import DrivingDataModule, collate  # noqa: E402
+from gazeattn.data.driving_batch import collate  # noqa: E402
+from gazeattn.data.driving_datamodule import DrivingDataModule  # noqa: E402
 from gazeattn.models.cil import CIL, DualBranchCIL  # noqa: E402
 from gazeattn.tasks.agent import AgentTask  # noqa: E402
 
@@ -54,20 +61,20 @@ class PlainDataset(Dataset):
                "target": np.array([t[0], t[1], t[2], t[10] / 90.0], np.float32)}
         if self.attention is not None:
             with h5py.File(self.attention / path.name, "r") as f:
-                att = f["attention"][row]
-            out["image_masked"] = masks.hard(rgb, att)
+                out["attention"] = f["attention"][row]
         return out
 
 
 class NaiveDataset(PlainDataset):
-    """The plain reference as usually written: per-item float tensors (C, H, W), torch's default_collate."""
+    """The plain reference as usually written: per-item float tensors (C, H, W), masked per item, torch's
+    default_collate."""
 
     def __getitem__(self, k: int) -> dict[str, torch.Tensor]:
-        out = super().__getitem__(k)
-        for key in ("image", "image_masked"):
-            if key in out:
-                out[key] = torch.from_numpy(out[key]).permute(2, 0, 1).float().div(255)
-        return {key: torch.as_tensor(v) for key, v in out.items()}
+        out = {key: torch.as_tensor(v) for key, v in super().__getitem__(k).items()}
+        out["image"] = out["image"].permute(2, 0, 1).float().mul_(1 / 255)
+        if "attention" in out:
+            out["image_masked"] = masks.hard(out["image"], out.pop("attention"))
+        return out
 
 
 def _cpu_seconds(pids: list[int]) -> float:
@@ -114,27 +121,30 @@ def cpu_per_sample(dataset, collate_fn, batches: int = 4) -> float:
 
 
 def check_same(ours: dict, plain: dict) -> None:
-    """The plain loader delivers our batches: same keys, dtypes, shapes and values."""
-    assert list(ours) == list(plain), (list(ours), list(plain))
+    """Two batches of the same samples: same keys (in any order), dtypes, shapes and values."""
+    assert sorted(ours) == sorted(plain), (list(ours), list(plain))
     for key in ours:
         assert ours[key].dtype == plain[key].dtype and ours[key].shape == plain[key].shape, key
-        atol = 1 / 255 + 1e-6 if key == "image_masked" else 1e-6
-        torch.testing.assert_close(ours[key], plain[key], atol=atol, rtol=1e-6, msg=key)
+        torch.testing.assert_close(ours[key], plain[key], atol=1e-6, rtol=1e-6, msg=key)
 
 
-def train_rate(model: torch.nn.Module, batch: dict, steps: int = 3) -> float:
-    """Samples per second of AgentTask training steps (forward, loss, backward, Adam) on one batch."""
+def train_rate(model: torch.nn.Module, loader_batch: dict, finish, steps: int = 3) -> tuple[float, float]:
+    """(samples per second of AgentTask training steps, the share of a step spent in `finish`): a step is
+    `finish` (the loader batch to the agents' batch, on this CPU) then forward, loss, backward, Adam."""
     task = AgentTask(model)
     opt = task.configure_optimizers()
-    times = []
+    times, finishing = [], []
     for _ in range(steps + 1):
         t = time.perf_counter()
+        batch = finish(loader_batch)
+        finishing.append(time.perf_counter() - t)
         loss = torch.nn.functional.mse_loss(task(batch), batch["target"])
         opt.zero_grad()
         loss.backward()
         opt.step()
         times.append(time.perf_counter() - t)
-    return len(batch["target"]) / float(np.min(times[1:]))
+    best = int(np.argmin(times[1:])) + 1
+    return len(loader_batch["target"]) / times[best], finishing[best] / times[best]
 
 
 def main() -> None:
@@ -150,24 +160,25 @@ def main() -> None:
             plain_ds = PlainDataset(root / "SeqTrain", root / "attention" / "SeqTrain" if input == "dual" else None)
             plain_loader = DataLoader(plain_ds, batch_size=BATCH, shuffle=True, num_workers=WORKERS, collate_fn=collate)
             ds = dm.datasets["train"]
+            naive_ds = NaiveDataset(plain_ds.files[0].parent, plain_ds.attention)
             some = [int(k) for k in np.random.default_rng(1).permutation(len(ds))[:BATCH]]
-            check_same(ds.collate(fetch(ds, some)), collate(fetch(plain_ds, some)))
+            ours_batch = ds.collate(fetch(ds, some))
+            check_same(ours_batch, collate(fetch(plain_ds, some)))
+            check_same(dm.on_after_batch_transfer(ours_batch, 0), torch.utils.data.default_collate(fetch(naive_ds, some)))
             (ours, cpu_ours), (plain, cpu_plain) = rate(dm.train_dataloader()), rate(plain_loader)
             in_ours, in_plain = cpu_per_sample(ds, ds.collate), cpu_per_sample(plain_ds, collate)
-            naive_ds = NaiveDataset(plain_ds.files[0].parent, plain_ds.attention)
             naive, _ = rate(DataLoader(naive_ds, batch_size=BATCH, shuffle=True, num_workers=WORKERS))
-            batch = next(iter(DataLoader(ds, batch_size=BATCH, collate_fn=ds.collate)))
             cls = DualBranchCIL if input == "dual" else CIL
             print(f"{input:5s} loader {ours:6.0f} samples/s; plain per-item-open loader {plain:6.0f} samples/s "
-                  f"-> ours/plain {ours / plain:4.1f}x (aim >= 5x); with default_collate {naive:6.0f} samples/s "
+                  f"-> ours/plain {ours / plain:4.1f}x (aim >= 5x); as usually written {naive:6.0f} samples/s "
                   f"-> {ours / naive:4.1f}x")
             print(f"{input:5s} CPU per sample, loader processes: ours {1e6 * cpu_ours:5.0f} us, plain "
                   f"{1e6 * cpu_plain:5.0f} us -> plain/ours {cpu_plain / cpu_ours:4.1f}x; in-process: ours "
                   f"{1e6 * in_ours:5.0f} us, plain {1e6 * in_plain:5.0f} us -> {in_plain / in_ours:4.1f}x")
             for width in (1.0, 0.125):
-                train = train_rate(cls(width), batch)
-                print(f"{input:5s} width {width:<5g} training {train:6.0f} samples/s -> delivered/training "
-                      f"{ours / train:5.1f}x (aim >= 3x)")
+                train, share = train_rate(cls(width), ours_batch, lambda b, dm=dm: dm.on_after_batch_transfer(b, 0))
+                print(f"{input:5s} width {width:<5g} training {train:6.0f} samples/s (to float and masks: "
+                      f"{100 * share:4.1f}% of a step) -> delivered/training {ours / train:5.1f}x (aim >= 3x)")
 
 if __name__ == "__main__":
     main()

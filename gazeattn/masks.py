@@ -35,8 +35,7 @@ def _apply(image, attention, lam: float, out=None):
     if out is not None and (type(out) is not type(image) or tuple(out.shape) != tuple(image.shape)):
         raise ValueError(f"out: expected a {type(image).__name__} of the image's shape, got {type(out).__name__}")
     if isinstance(image, torch.Tensor):
-        result = _apply_torch(image, attention, float(lam))
-        return result if out is None else out.copy_(result)
+        return _apply_torch(image, attention, float(lam), out)
     if isinstance(image, np.ndarray):
         return _apply_numpy(image, attention, float(lam), out)
     raise ValueError(f"image: expected a numpy array (H, W, C) / (B, H, W, C) or a torch tensor (C, H, W) / (B, C, H, W), got {type(image).__name__}")
@@ -87,7 +86,7 @@ def _apply_numpy(image: np.ndarray, attention, lam: float, out: np.ndarray | Non
     return out
 
 
-def _apply_torch(image: torch.Tensor, attention, lam: float) -> torch.Tensor:
+def _apply_torch(image: torch.Tensor, attention, lam: float, out: torch.Tensor | None) -> torch.Tensor:
     if image.ndim not in (3, 4):
         raise ValueError(f"image: expected a tensor of shape (C, H, W) or (B, C, H, W), got {tuple(image.shape)}")
     att = torch.as_tensor(attention, device=image.device)
@@ -100,10 +99,12 @@ def _apply_torch(image: torch.Tensor, attention, lam: float) -> torch.Tensor:
     work = image.dtype if image.is_floating_point() and image.dtype != torch.float16 else torch.float32
     f = _unit_max(att.to(work), att.ndim == 3, torch)
     gain = (lam + (1.0 - lam) * f).unsqueeze(-3)
-    out = image.to(work) * gain
-    if image.dtype == torch.uint8:
-        return out.round_().clamp_(0, 255).to(torch.uint8)
-    return out.to(image.dtype)
+    if out is not None and out.dtype == work:  # straight into out (or in place): no temporary of the image
+        torch.mul(image.to(work), gain, out=out)
+        return out.round_().clamp_(0, 255) if image.dtype == torch.uint8 else out
+    result = image.to(work) * gain
+    result = result.round_().clamp_(0, 255).to(torch.uint8) if image.dtype == torch.uint8 else result.to(image.dtype)
+    return result if out is None else out.copy_(result)
 
 
 def _check_dtype(dtype, uint8, floating: bool) -> None:

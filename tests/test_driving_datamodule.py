@@ -9,7 +9,9 @@ import torch
 from driving_helpers import write_attention, write_cil_root, write_mean_map
 
 from gazeattn import masks
-from gazeattn.data.driving_datamodule import DrivingDataModule, Photometric
+from gazeattn.data.driving_batch import to_model_batch
+from gazeattn.data.driving_datamodule import DrivingDataModule
+from gazeattn.data.photometric import Photometric
 from gazeattn.errors import DataError
 
 
@@ -22,11 +24,12 @@ def root(tmp_path):
     return root
 
 
-def _first_batch(root, input, split="val", batch_size=4, **kw):
+def _first_batch(root, input, split="val", batch_size=4, loader_batch=False, **kw):
+    """The first batch of a loader, as the agents see it (after `on_after_batch_transfer`) or as delivered."""
     dm = DrivingDataModule(str(root), input=input, batch_size=batch_size, num_workers=0, **kw)
     dm.setup("fit")
-    loader = dm.val_dataloader() if split == "val" else dm.train_dataloader()
-    return next(iter(loader))
+    batch = next(iter(dm.val_dataloader() if split == "val" else dm.train_dataloader()))
+    return batch if loader_batch else dm.on_after_batch_transfer(batch, 0)
 
 
 def _source(root, split="SeqVal", n=4):
@@ -51,7 +54,34 @@ def test_raw_batch_contract(root):
     torch.testing.assert_close(batch["target"], torch.tensor(expected, dtype=torch.float32))
     codes = {2.0: 0, 3.0: 1, 4.0: 2, 5.0: 3}
     assert batch["command"].tolist() == [codes.get(float(c), 4) for c in targets[:, 24]]
-    assert "image_masked" not in batch
+    assert "image_masked" not in batch and "attention" not in batch
+    assert batch["image"].is_contiguous(memory_format=torch.channels_last)
+
+
+@pytest.mark.parametrize("input", ["raw", "hard", "soft", "baseline", "dual"])
+def test_loader_batches_hold_the_stored_bytes(root, input):
+    """The loaders deliver uint8 frames (and the maps where the input masks with them); masks come after."""
+    batch = _first_batch(root, input, loader_batch=True)
+    rgb, _, att = _source(root)
+    assert batch["image"].dtype == torch.uint8 and batch["image"].shape == (4, 3, 88, 200)
+    assert batch["image"].is_contiguous(memory_format=torch.channels_last)
+    assert torch.equal(batch["image"], torch.from_numpy(rgb.astype(np.uint8)).permute(0, 3, 1, 2))
+    if input in ("hard", "soft", "dual"):
+        assert batch["attention"].dtype == torch.uint8 and torch.equal(batch["attention"].double(), torch.from_numpy(att))
+    else:
+        assert "attention" not in batch
+    with pytest.raises(ValueError, match="image: expected the loader's uint8 frames"):
+        to_model_batch({**batch, "image": batch["image"].float()}, input, mean_map=torch.ones(88, 200))
+
+
+def test_model_batch_needs_its_maps(root):
+    batch = _first_batch(root, "raw", loader_batch=True)
+    with pytest.raises(ValueError, match="'hard' needs the batch's attention maps"):
+        to_model_batch(batch, "hard")
+    with pytest.raises(ValueError, match="'baseline' needs the mean fixation map"):
+        to_model_batch(batch, "baseline")
+    with pytest.raises(ValueError, match="input: expected raw, hard"):
+        to_model_batch(batch, "masked")
 
 
 @pytest.mark.parametrize("input", ["hard", "soft", "baseline", "dual"])
@@ -145,11 +175,12 @@ def test_batched_fetch_gives_the_per_item_batches(mixed_root, input):
         assert batched[key].dtype == value.dtype and batched[key].stride() == value.stride(), key
         assert torch.equal(batched[key], value), key
     assert torch.isfinite(batched["target"]).all()
+    batched = dm.on_after_batch_transfer(batched, 0)
     # the frames and masks frame by frame, as the loader computed them before batching: bit for bit
     frames = [s["image"].astype(np.float32) * np.float32(1 / 255) for s in singles]
     masked = {"raw": lambda f, s: f, "hard": lambda f, s: masks.hard(f, s["attention"]),
               "soft": lambda f, s: masks.soft(f, s["attention"], 0.3), "dual": lambda f, s: f,
-              "baseline": lambda f, s: masks.baseline(f, ds.mean_map)}[input]
+              "baseline": lambda f, s: masks.baseline(f, dm.mean_map())}[input]
     want = np.stack([masked(f, s) for f, s in zip(frames, singles, strict=True)])
     assert torch.equal(batched["image"], torch.from_numpy(want).permute(0, 3, 1, 2))
     if input == "dual":

@@ -122,6 +122,16 @@ def test_out_receives_the_result_also_in_place():
     tout = torch.empty_like(t)
     assert masks.hard(t, torch.from_numpy(att[0]), out=tout) is tout
     torch.testing.assert_close(tout, masks.hard(t, torch.from_numpy(att[0])))
+    # torch, batched and in place (the loader's path on the device): bit for bit NumPy's values
+    tb = torch.from_numpy(img.copy()).permute(0, 3, 1, 2)
+    assert masks.soft(tb, torch.from_numpy(att.astype(np.float32)), 0.25, out=tb) is tb
+    assert torch.equal(tb, torch.from_numpy(masks.soft(img, att.astype(np.float32), 0.25)).permute(0, 3, 1, 2))
+    # a uint8 image into a float out is rounded, as into a uint8 one (NumPy and torch alike)
+    u8t = torch.from_numpy(u8).permute(0, 3, 1, 2)
+    fout = torch.empty(u8t.shape)
+    masks.hard(u8t, torch.from_numpy(att), out=fout)
+    assert torch.equal(fout, masks.hard(u8t, torch.from_numpy(att)).float())
+    np.testing.assert_array_equal(masks.hard(u8, att, out=np.empty(u8.shape, np.float32)), masks.hard(u8, att))
 
 
 @pytest.mark.parametrize(

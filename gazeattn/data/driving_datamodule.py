@@ -3,7 +3,9 @@
 `input` picks what the agent sees (the paper's five agents): `raw`; `hard` (I * F), `soft`
 (lam * I + (1 - lam) * I * F), `baseline` (I * G, G the gaze training set's mean fixation map), all by
 `gazeattn.masks`; `dual` gives both `image` (raw) and `image_masked` (hard). The attention sidecars
-(docs/attention.md) are read lazily like the frames. Batches follow docs/design.md (driving batch).
+(docs/attention.md) are read lazily like the frames. The loaders deliver the stored bytes (uint8 frames and
+maps); `on_after_batch_transfer` converts and masks them on the training device
+(`gazeattn.data.driving_batch`). Batches follow docs/design.md (driving batch).
 """
 
 from __future__ import annotations
@@ -13,14 +15,14 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Literal
 
-import cv2
 import numpy as np
 import torch
 from lightning.pytorch import LightningDataModule
-from torch.utils.data import DataLoader, Dataset, get_worker_info
+from torch.utils.data import DataLoader, Dataset
 
-from gazeattn import masks
 from gazeattn.data.cil_hdf5 import CILFrames, CILIndex, H5Handles, index_split, open_h5
+from gazeattn.data.driving_batch import SampleBatch, collate, to_model_batch
+from gazeattn.data.photometric import Photometric
 from gazeattn.data.resumable import ResumableTraining, run_seed
 from gazeattn.errors import DataError
 
@@ -82,158 +84,19 @@ class AttentionMaps:
         return self.handles.read_rows(self.paths, "attention", self.index.file[indices], self.index.row[indices], out)
 
 
-SCALE = np.float32(1.0 / 255.0)  # uint8 frames to [0, 1]
-
-
-class Photometric:
-    """CIL-style photometric augmentation of an (H, W, 3) uint8 frame: brightness, contrast, blur, noise.
-
-    The draws of a frame come from (seed, key), the key its EpochSampler key (`epoch * n + index`): the same
-    whatever ran before, in any worker, so a resumed fit augments as the uninterrupted one.
-    """
-
-    def __init__(self, p: float = 0.5, brightness: float = 0.2, contrast: float = 0.3, blur: float = 1.5,
-                 noise: float = 0.03, seed: int = 0) -> None:
-        self.p, self.brightness, self.contrast, self.blur, self.noise = p, brightness, contrast, blur, noise
-        self.seed = seed
-
-    def __call__(self, rgb: np.ndarray, key: int) -> np.ndarray:
-        """Augmented copy of an (H, W, 3) uint8 frame, drawn from (seed, key); float32 and in place throughout."""
-        rng = np.random.default_rng([self.seed % 2**64, int(key)])
-        img = np.multiply(rgb, SCALE, dtype=np.float32)
-        if rng.random() < self.p:
-            img += np.float32(rng.uniform(-self.brightness, self.brightness))
-        if rng.random() < self.p:
-            mean, gain = img.mean(), np.float32(rng.uniform(1 - self.contrast, 1 + self.contrast))
-            img -= mean
-            img *= gain
-            img += mean
-        if rng.random() < self.p:
-            img = cv2.GaussianBlur(img, (0, 0), rng.uniform(0.1, self.blur))
-        if rng.random() < self.p:
-            noise = rng.standard_normal(img.shape, dtype=np.float32)
-            noise *= np.float32(self.noise)
-            img += noise
-        img *= np.float32(255.0)
-        np.clip(np.rint(img, out=img), 0, 255, out=img)
-        return img.astype(np.uint8)
-
-
-CHUNK = 2  # frames converted and masked together: with their temporaries they stay in the L2 cache
-
-
-def _chunks(n: int, size: int = CHUNK) -> list[tuple[int, int]]:
-    return [(start, min(start + size, n)) for start in range(0, n, size)]
-
-
-class FloatBatch:
-    """A float32 batch array (B, ...) filled a few rows at a time: compute rows [a, b) into `rows(a, b)`,
-    then `done(a, b)`; `tensor()` is the batch.
-
-    In a DataLoader worker the rows are computed in a small buffer and written with pwrite into a memfd,
-    which the training process maps without another copy. torch's own shared memory (what default_collate
-    uses) is zero-filled and then faulted in here page by page before it is written: ~20% more CPU for a dual
-    batch (benchmarks/bench_driving_loader.py). Outside workers (or without memfd) rows are computed in place.
-    """
-
-    def __init__(self, shape: tuple[int, ...]) -> None:
-        self._fd = None
-        self._row_bytes = int(np.prod(shape[1:])) * 4
-        nbytes = self._row_bytes * shape[0]
-        if get_worker_info() is None or nbytes == 0:
-            self._tensor = torch.empty(shape, dtype=torch.float32)
-        elif hasattr(os, "memfd_create") and hasattr(torch.UntypedStorage, "_new_shared_fd_cpu"):
-            fd = os.memfd_create("gazeattn-batch", os.MFD_CLOEXEC)
-            try:
-                os.ftruncate(fd, nbytes)
-                storage = torch.UntypedStorage._new_shared_fd_cpu(fd, nbytes)  # maps a dup of fd, kept with it
-            finally:
-                os.close(fd)
-            self._fd = storage._share_fd_cpu_()[0]
-            self._tensor = torch.empty(0, dtype=torch.float32).set_(storage).view(shape)  # never touched here
-            self._buffer = np.empty((CHUNK, *shape[1:]), np.float32)
-        else:
-            like = torch.empty(0, dtype=torch.float32)
-            self._tensor = like.new(like._typed_storage()._new_shared(int(np.prod(shape)))).view(shape)
-        if self._fd is None:
-            self._array = self._tensor.numpy()
-
-    def rows(self, a: int, b: int) -> np.ndarray:
-        """Where to compute rows [a, b) (at most CHUNK rows)."""
-        return self._array[a:b] if self._fd is None else self._buffer[: b - a]
-
-    def done(self, a: int, b: int) -> None:
-        """Rows [a, b) are computed."""
-        if self._fd is not None:
-            rows = self._buffer[: b - a]
-            if os.pwrite(self._fd, rows, a * self._row_bytes) != rows.nbytes:
-                raise OSError(f"short write of batch rows {a}..{b} to shared memory")
-
-    def tensor(self) -> torch.Tensor:
-        """The batch, (B, ...) float32."""
-        return self._tensor
-
-
-class SampleBatch(Sequence):
-    """The samples of one batch as stacked NumPy arrays {key: (B, ...)}, what `DrivingDataset.__getitems__`
-    returns: a sequence of sample dicts (views) for any collate; `collate` takes the arrays as they are."""
-
-    def __init__(self, arrays: dict[str, np.ndarray]) -> None:
-        self.arrays = arrays
-
-    @classmethod
-    def stack(cls, samples: Sequence[dict[str, np.ndarray]]) -> SampleBatch:
-        """The batch of a list of samples (np.stack per key)."""
-        return samples if isinstance(samples, cls) else cls({k: np.stack([s[k] for s in samples]) for k in samples[0]})
-
-    def __len__(self) -> int:
-        return len(next(iter(self.arrays.values())))
-
-    def __getitem__(self, j: int) -> dict[str, np.ndarray]:
-        return {k: v[j] for k, v in self.arrays.items()}
-
-
-def collate(samples: Sequence[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:
-    """Batch NumPy samples (a list, or a `SampleBatch`); (H, W, 3) uint8 images become (B, 3, H, W) float32
-    in [0, 1] (channels-last strides).
-
-    In the workers, with NumPy, a few images at a time into a `FloatBatch`: this keeps the conversion out of
-    the training process, and torch.stack of uint8 was ~20x slower here than np.stack
-    (benchmarks/bench_driving_loader.py). The (B, 3, H, W) tensor is a view of (B, H, W, 3) memory, which
-    convolutions take as it is.
-    """
-    stacked = samples.arrays if isinstance(samples, SampleBatch) else None
-    batch = {}
-    for key, first in samples[0].items():
-        if first.dtype == np.uint8 and first.ndim == 3:
-            out = FloatBatch((len(samples), *first.shape))
-            spans = _chunks(len(samples)) if stacked is not None else _chunks(len(samples), 1)
-            for a, b in spans:
-                images = stacked[key][a:b] if stacked is not None else samples[a][key][None]
-                np.multiply(images, SCALE, out=out.rows(a, b), dtype=np.float32)
-                out.done(a, b)
-            batch[key] = out.tensor().permute(0, 3, 1, 2)
-        else:
-            batch[key] = torch.from_numpy(stacked[key] if stacked is not None else np.stack([s[key] for s in samples]))
-    return batch
-
-
 class DrivingDataset(Dataset):
     """Driving samples of the valid rows of an index, as NumPy arrays: {image (88, 200, 3) uint8 (the raw,
     possibly augmented frame), attention (88, 200) for hard/soft/dual, speed (1,) float32, command () int64,
     target (4,) float32}. Key k is the sample `k % len` (an EpochSampler key), augmented from k.
     `__getitems__` reads a whole batch at once (the DataLoader's batched fetch) into a `SampleBatch` of the
-    same values; `collate` batches either and applies the input's mask to the whole batch at once."""
+    same values; `collate` batches either (the loader batch, masks not applied yet)."""
 
-    def __init__(self, index: CILIndex, input: Input = "raw", lam: float = 0.5,
-                 attention: AttentionMaps | None = None, mean_map: np.ndarray | None = None,
+    def __init__(self, index: CILIndex, input: Input = "raw", attention: AttentionMaps | None = None,
                  augment: Photometric | None = None) -> None:
         if input in ("hard", "soft", "dual") and attention is None:
             raise ValueError(f"input: {input!r} needs attention maps")
-        if input == "baseline" and mean_map is None:
-            raise ValueError("input: 'baseline' needs the mean fixation map")
-        self.index, self.input, self.lam = index, input, lam
-        self.frames, self.attention, self.mean_map, self.augment = CILFrames(index), attention, mean_map, augment
+        self.index, self.input = index, input
+        self.frames, self.attention, self.augment = CILFrames(index), attention, augment
         self.items = np.flatnonzero(index.valid)
 
     def __len__(self) -> int:
@@ -265,36 +128,9 @@ class DrivingDataset(Dataset):
         return SampleBatch(arrays)
 
     def collate(self, samples: Sequence[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:
-        """The driving batch (docs/design.md): images (B, 3, 88, 200) float in [0, 1], masked as `input` says.
-
-        A few frames at a time: converted to float, then masked in place (dual: into `image_masked`) while
-        they are still in the cache; the same values as frame by frame (gazeattn.masks).
-        """
-        samples = SampleBatch.stack(samples)
-        if self.input == "raw":
-            return collate(samples)
-        arrays = samples.arrays
-        images, attention = arrays["image"], arrays.get("attention")
-        rest = collate(SampleBatch({k: v for k, v in arrays.items() if k not in ("image", "attention")}))
-        raw = FloatBatch(images.shape)
-        masked = FloatBatch(images.shape) if self.input == "dual" else raw
-        for a, b in _chunks(len(images)):
-            frames = raw.rows(a, b)
-            np.multiply(images[a:b], SCALE, out=frames, dtype=np.float32)
-            out = masked.rows(a, b)
-            if self.input == "baseline":
-                masks.baseline(frames, self.mean_map, out=out)
-            elif self.input == "soft":
-                masks.soft(frames, attention[a:b], self.lam, out=out)
-            else:
-                masks.hard(frames, attention[a:b], out=out)
-            raw.done(a, b)
-            if masked is not raw:
-                masked.done(a, b)
-        batch = {"image": raw.tensor().permute(0, 3, 1, 2), **rest}
-        if self.input == "dual":
-            batch["image_masked"] = masked.tensor().permute(0, 3, 1, 2)
-        return batch
+        """The loader batch (`gazeattn.data.driving_batch.collate`): uint8 frames, and the attention maps where
+        the input masks with them; `DrivingDataModule.on_after_batch_transfer` makes the agents' batch."""
+        return collate(samples)
 
 
 class DrivingDataModule(ResumableTraining, LightningDataModule):
@@ -326,15 +162,27 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
         self.root = Path(root)
         self.attention_root = Path(attention_root) if attention_root else self.root / "attention"
         self.datasets: dict[str, DrivingDataset] = {}
+        self._mean_maps: dict[str, np.ndarray | torch.Tensor] = {}  # G read once, and on each batch device
+
+    def mean_map(self, device: torch.device | None = None) -> np.ndarray | torch.Tensor:
+        """The baseline map G (88, 200) float32, read once: NumPy, or a tensor on `device`."""
+        if "numpy" not in self._mean_maps:
+            self._mean_maps["numpy"] = read_mean_map(self.attention_root)
+        if device is None:
+            return self._mean_maps["numpy"]
+        if str(device) not in self._mean_maps:
+            self._mean_maps[str(device)] = torch.from_numpy(self._mean_maps["numpy"]).to(device)
+        return self._mean_maps[str(device)]
 
     def dataset(self, split: str, train: bool = False) -> DrivingDataset:
         """The dataset of one split folder with this module's input, masks and (for training) augmentation."""
         hp = self.hparams
         index = index_split(self.root / split, speed_factor=hp.speed_factor)
         attention = AttentionMaps(index, self.attention_root, split) if hp.input in ("hard", "soft", "dual") else None
-        mean_map = read_mean_map(self.attention_root) if hp.input == "baseline" else None
+        if hp.input == "baseline":
+            self.mean_map()  # read (and checked) at setup, before any batch
         augment = Photometric(seed=run_seed()) if train and hp.augment else None
-        return DrivingDataset(index, hp.input, hp.lam, attention, mean_map, augment)
+        return DrivingDataset(index, hp.input, attention, augment)
 
     def setup(self, stage: str) -> None:
         """Index the splits the stage needs (fit: train and val; validate: val; test: test)."""
@@ -351,6 +199,12 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
         return DataLoader(dataset, batch_size=batch, sampler=sampler,
                           num_workers=workers, persistent_workers=workers > 0,
                           collate_fn=self.datasets[name].collate)
+
+    def on_after_batch_transfer(self, batch: dict[str, torch.Tensor], dataloader_idx: int) -> dict[str, torch.Tensor]:
+        """The agents' batch, on the device: frames to float in [0, 1], masked as `input` says."""
+        hp = self.hparams
+        mean_map = self.mean_map(batch["image"].device) if hp.input == "baseline" else None
+        return to_model_batch(batch, hp.input, hp.lam, mean_map)
 
     def train_dataloader(self) -> DataLoader:
         return self._loader("train", shuffle=True)
