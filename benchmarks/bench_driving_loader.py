@@ -1,11 +1,12 @@
 """DrivingDataModule throughput (batch 120, 2 workers, raw and dual) against one CIL training step and
 against a plain loader that opens the HDF5 files for every item. Prints samples/s and the ratios.
 
-Our loaders deliver uint8 frames (and maps); the conversion to float and the masks run after the transfer
-to the training device (`DrivingDataModule.on_after_batch_transfer`): the training rate here includes that
-work, on this CPU, and its share of a step is printed. The plain loader shares our collate (the same batch:
-the ratio is the per-item opens alone); the "as usually written" one converts and masks every item to float
-in the workers and batches with default_collate (the agents' batch straight from the loader).
+Both places of the conversion to float and the masks (`DrivingDataModule(convert_on=...)`): `device`, what
+an accelerator run gets (the loaders deliver uint8 frames and maps, converted and masked after the transfer
+by `on_after_batch_transfer`: the training rate includes that work, here on this CPU, and prints its share
+of a step), and `loader`, what a CPU run gets (the workers deliver the agents' batch). The plain loader
+shares our collate of each mode (the same batches: the ratio is the per-item opens alone); the one "as
+usually written" converts and masks every item in the workers and batches with default_collate.
 
 Rates are steady-state (after the batches the workers prefetch while starting); beside them the CPU
 seconds per sample of the loader's processes (workers and this one) over the same batches, less sensitive
@@ -32,7 +33,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from driving_helpers import write_attention, write_cil_split  # noqa: E402
 
 from gazeattn import masks  # noqa: E402
-from gazeattn.data.driving_batch import collate  # noqa: E402
 from gazeattn.data.driving_datamodule import DrivingDataModule  # noqa: E402
 from gazeattn.models.cil import CIL, DualBranchCIL  # noqa: E402
 from gazeattn.tasks.agent import AgentTask  # noqa: E402
@@ -155,30 +155,37 @@ def main() -> None:
         write_attention(root, "SeqTrain")
         print(f"{FILES} files x {ROWS} frames, batch {BATCH}, {WORKERS} workers")
         for input in ("raw", "dual"):
-            dm = DrivingDataModule(str(root), input=input, batch_size=BATCH, num_workers=WORKERS)
-            dm.datasets["train"] = dm.dataset("SeqTrain", train=True)
             plain_ds = PlainDataset(root / "SeqTrain", root / "attention" / "SeqTrain" if input == "dual" else None)
-            plain_loader = DataLoader(plain_ds, batch_size=BATCH, shuffle=True, num_workers=WORKERS, collate_fn=collate)
-            ds = dm.datasets["train"]
             naive_ds = NaiveDataset(plain_ds.files[0].parent, plain_ds.attention)
-            some = [int(k) for k in np.random.default_rng(1).permutation(len(ds))[:BATCH]]
-            ours_batch = ds.collate(fetch(ds, some))
-            check_same(ours_batch, collate(fetch(plain_ds, some)))
-            check_same(dm.on_after_batch_transfer(ours_batch, 0), torch.utils.data.default_collate(fetch(naive_ds, some)))
-            (ours, cpu_ours), (plain, cpu_plain) = rate(dm.train_dataloader()), rate(plain_loader)
-            in_ours, in_plain = cpu_per_sample(ds, ds.collate), cpu_per_sample(plain_ds, collate)
             naive, _ = rate(DataLoader(naive_ds, batch_size=BATCH, shuffle=True, num_workers=WORKERS))
-            cls = DualBranchCIL if input == "dual" else CIL
-            print(f"{input:5s} loader {ours:6.0f} samples/s; plain per-item-open loader {plain:6.0f} samples/s "
-                  f"-> ours/plain {ours / plain:4.1f}x (aim >= 5x); as usually written {naive:6.0f} samples/s "
-                  f"-> {ours / naive:4.1f}x")
-            print(f"{input:5s} CPU per sample, loader processes: ours {1e6 * cpu_ours:5.0f} us, plain "
-                  f"{1e6 * cpu_plain:5.0f} us -> plain/ours {cpu_plain / cpu_ours:4.1f}x; in-process: ours "
-                  f"{1e6 * in_ours:5.0f} us, plain {1e6 * in_plain:5.0f} us -> {in_plain / in_ours:4.1f}x")
-            for width in (1.0, 0.125):
-                train, share = train_rate(cls(width), ours_batch, lambda b, dm=dm: dm.on_after_batch_transfer(b, 0))
-                print(f"{input:5s} width {width:<5g} training {train:6.0f} samples/s (to float and masks: "
-                      f"{100 * share:4.1f}% of a step) -> delivered/training {ours / train:5.1f}x (aim >= 3x)")
+            print(f"{input:5s} as usually written (per-item open, floats, masks, default_collate): {naive:6.0f} samples/s")
+            for convert_on in ("device", "loader"):
+                dm = DrivingDataModule(str(root), input=input, batch_size=BATCH, num_workers=WORKERS,
+                                       convert_on=convert_on)
+                ds = dm.datasets["train"] = dm.dataset("SeqTrain", train=True)
+                ours_loader = dm.train_dataloader()
+                ours_collate = ours_loader.collate_fn  # the plain loader batches as ours: the same batches
+                plain_loader = DataLoader(plain_ds, batch_size=BATCH, shuffle=True, num_workers=WORKERS,
+                                          collate_fn=ours_collate)
+                some = [int(k) for k in np.random.default_rng(1).permutation(len(ds))[:BATCH]]
+                ours_batch = ours_collate(fetch(ds, some))
+                check_same(ours_batch, ours_collate(fetch(plain_ds, some)))
+                check_same(dm.on_after_batch_transfer(ours_batch, 0),
+                           torch.utils.data.default_collate(fetch(naive_ds, some)))
+                (ours, cpu_ours), (plain, cpu_plain) = rate(ours_loader), rate(plain_loader)
+                in_ours, in_plain = cpu_per_sample(ds, ours_collate), cpu_per_sample(plain_ds, ours_collate)
+                name = f"{input:5s} {convert_on:6s}"
+                print(f"{name} loader {ours:6.0f} samples/s; plain per-item-open loader {plain:6.0f} samples/s "
+                      f"-> ours/plain {ours / plain:4.1f}x (aim >= 5x); ours/as usually written {ours / naive:4.1f}x")
+                print(f"{name} CPU per sample, loader processes: ours {1e6 * cpu_ours:5.0f} us, plain "
+                      f"{1e6 * cpu_plain:5.0f} us -> plain/ours {cpu_plain / cpu_ours:4.1f}x; in-process: ours "
+                      f"{1e6 * in_ours:5.0f} us, plain {1e6 * in_plain:5.0f} us -> {in_plain / in_ours:4.1f}x")
+                cls = DualBranchCIL if input == "dual" else CIL
+                for width in (1.0, 0.125):
+                    train, share = train_rate(cls(width), ours_batch, lambda b, dm=dm: dm.on_after_batch_transfer(b, 0))
+                    print(f"{name} width {width:<5g} training {train:6.0f} samples/s (to float and masks there: "
+                          f"{100 * share:4.1f}% of a step) -> delivered/training {ours / train:5.1f}x (aim >= 3x)")
+
 
 if __name__ == "__main__":
     main()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import h5py
 import numpy as np
 import pytest
@@ -9,7 +11,7 @@ import torch
 from driving_helpers import write_attention, write_cil_root, write_mean_map
 
 from gazeattn import masks
-from gazeattn.data.driving_batch import to_model_batch
+from gazeattn.data.driving_batch import ModelBatchCollate, to_model_batch
 from gazeattn.data.driving_datamodule import DrivingDataModule
 from gazeattn.data.photometric import Photometric
 from gazeattn.errors import DataError
@@ -25,7 +27,9 @@ def root(tmp_path):
 
 
 def _first_batch(root, input, split="val", batch_size=4, loader_batch=False, **kw):
-    """The first batch of a loader, as the agents see it (after `on_after_batch_transfer`) or as delivered."""
+    """The first batch of a loader, as the agents see it (after `on_after_batch_transfer`) or as the loader
+    delivers it to a device (uint8)."""
+    kw = {"convert_on": "device", **kw} if loader_batch else kw
     dm = DrivingDataModule(str(root), input=input, batch_size=batch_size, num_workers=0, **kw)
     dm.setup("fit")
     batch = next(iter(dm.val_dataloader() if split == "val" else dm.train_dataloader()))
@@ -102,10 +106,30 @@ def test_masks_follow_the_paper(root, input):
         torch.testing.assert_close(batch["image"], _chw(rgb / 255.0))
 
 
-@pytest.mark.parametrize("input, augment", [("raw", True), ("dual", False)])
-def test_workers_give_the_same_batches(root, input, augment):
-    dm0 = DrivingDataModule(str(root), input=input, batch_size=5, num_workers=0, augment=augment)
-    dm2 = DrivingDataModule(str(root), input=input, batch_size=5, num_workers=2, augment=augment)
+def test_conversion_runs_in_the_loader_on_a_cpu_and_on_the_device_else(root):
+    dm = DrivingDataModule(str(root), input="dual", batch_size=4, num_workers=0)
+    dm.setup("fit")
+    assert dm.converts_in_loader()  # no trainer: the loaders deliver the agents' batches
+    assert next(iter(dm.val_dataloader()))["image_masked"].dtype == torch.float32
+    for device, in_loader in (("cpu", True), ("cuda", False), ("mps", False)):
+        dm.trainer = SimpleNamespace(strategy=SimpleNamespace(root_device=torch.device(device)))
+        assert dm.converts_in_loader() is in_loader, device
+    assert next(iter(dm.val_dataloader()))["image"].dtype == torch.uint8  # for a cuda trainer
+    dm.hparams.convert_on = "loader"
+    assert dm.converts_in_loader()
+    dm.trainer = None
+    dm.hparams.convert_on = "device"
+    assert not dm.converts_in_loader()
+    with pytest.raises(ValueError, match="convert_on"):
+        DrivingDataModule(str(root), convert_on="gpu")
+
+
+@pytest.mark.parametrize("input, augment, convert_on", [("raw", True, "loader"), ("dual", False, "loader"),
+                                                        ("raw", False, "device"), ("soft", True, "device")])
+def test_workers_give_the_same_batches(root, input, augment, convert_on):
+    kw = {"input": input, "batch_size": 5, "augment": augment, "convert_on": convert_on}
+    dm0 = DrivingDataModule(str(root), num_workers=0, **kw)
+    dm2 = DrivingDataModule(str(root), num_workers=2, **kw)
     dm0.setup("fit")
     dm2.setup("fit")
     for a, b in zip(dm0.train_dataloader(), dm2.train_dataloader(), strict=True):  # same order, values, draws
@@ -116,13 +140,14 @@ def test_workers_give_the_same_batches(root, input, augment):
         assert b["image"].is_shared()  # the workers' batches reach this process in shared memory
 
 
-def test_workers_under_the_file_system_sharing_strategy(root):
+@pytest.mark.parametrize("convert_on", ["loader", "device"])
+def test_workers_under_the_file_system_sharing_strategy(root, convert_on):
     """Batches built in workers also travel when torch shares tensors by file name (no memfd storages then)."""
     before = torch.multiprocessing.get_sharing_strategy()
     torch.multiprocessing.set_sharing_strategy("file_system")
     try:
-        dm0 = DrivingDataModule(str(root), input="dual", batch_size=5, num_workers=0)
-        dm2 = DrivingDataModule(str(root), input="dual", batch_size=5, num_workers=2)
+        dm0 = DrivingDataModule(str(root), input="dual", batch_size=5, num_workers=0, convert_on=convert_on)
+        dm2 = DrivingDataModule(str(root), input="dual", batch_size=5, num_workers=2, convert_on=convert_on)
         dm0.setup("fit")
         dm2.setup("fit")
         for a, b in zip(dm0.train_dataloader(), dm2.train_dataloader(), strict=True):
@@ -176,6 +201,11 @@ def test_batched_fetch_gives_the_per_item_batches(mixed_root, input):
         assert torch.equal(batched[key], value), key
     assert torch.isfinite(batched["target"]).all()
     batched = dm.on_after_batch_transfer(batched, 0)
+    in_loader = ModelBatchCollate(input, 0.3, dm.mean_map() if input == "baseline" else None)(fetched)
+    assert list(in_loader) == list(batched)  # converted in the loader: the same values, dtypes, strides
+    for key, value in batched.items():
+        assert in_loader[key].dtype == value.dtype and in_loader[key].stride() == value.stride(), key
+        assert torch.equal(in_loader[key], value), key
     # the frames and masks frame by frame, as the loader computed them before batching: bit for bit
     frames = [s["image"].astype(np.float32) * np.float32(1 / 255) for s in singles]
     masked = {"raw": lambda f, s: f, "hard": lambda f, s: masks.hard(f, s["attention"]),
@@ -199,7 +229,8 @@ def test_loaders_use_the_batched_fetch_in_their_order(mixed_root, monkeypatch):
     loader = dm.train_dataloader()
     order = list(loader.sampler)
     for b, batch in enumerate(loader):
-        want = ds.collate([ds[k] for k in order[8 * b : 8 * (b + 1)]])
+        want = dm.on_after_batch_transfer(ds.collate([ds[k] for k in order[8 * b : 8 * (b + 1)]]), 0)
+        assert list(batch) == list(want)
         for key in want:
             assert torch.equal(batch[key], want[key]), (b, key)
     assert b == 3 and calls == [order[i : i + 8] for i in range(0, 27, 8)]  # one call per batch

@@ -38,3 +38,4 @@ data:
     num_workers: 4
     speed_factor: 25.0
     augment: false
+    convert_on: auto   # frames to float and masked on the GPU after the transfer (uint8 crosses), in the workers on a CPU

@@ -1,21 +1,27 @@
-"""Driving batches in two steps: what the loader delivers, and what the agents see (docs/design.md).
+"""Driving batches: what the loader delivers, and what the agents see (docs/design.md).
 
-The workers batch the samples as they are stored: (H, W, 3) uint8 frames become a (B, 3, H, W) uint8 tensor
-(channels-last strides) and the attention maps stay (B, 88, 200) uint8 / float16, written into shared memory
-once (`collate`). `to_model_batch`, which `DrivingDataModule.on_after_batch_transfer` runs on the training
-device, converts the frames to float32 in [0, 1] and applies the input's mask there (`gazeattn.masks`).
+Two places to turn stored frames into the agents' batch (float32 in [0, 1], masked as the input says;
+`DrivingDataModule(convert_on=...)`, by default the first on an accelerator and the second on a CPU):
 
-Why: a float32 batch is 4x the bytes of its uint8 frames, and putting the bytes into shared memory (kernel
-pages allocated, zeroed and freed for every batch) was most of the workers' CPU time; a dual batch (raw and
-masked floats) was 8x the bytes of its frames and maps. Delivering the stored bytes is ~2.3x (raw) and ~3.3x
-(dual) the samples/s with 2 workers here (benchmarks/bench_driving_loader.py), moves 4x fewer bytes to a
-GPU, and leaves the conversion and the masks to the device, where they cost ~1% of a training step.
+- on the device: the workers batch the samples as stored (`collate`: (B, 3, H, W) uint8 frames with
+  channels-last strides, the (B, 88, 200) uint8 / float16 maps), written into shared memory once, and
+  `to_model_batch` converts and masks them after the transfer to the training device. A float32 batch is
+  4x the bytes of its frames (a dual one 8x), and putting bytes into shared memory (kernel pages allocated,
+  zeroed, freed for every batch) was most of the workers' CPU time: this is ~2.3x (raw) and ~3.3x (dual) the
+  samples/s of the loader with 2 workers here, and 4x fewer bytes to a GPU.
+- in the loader (`ModelBatchCollate`): on a CPU the conversion would run in the training process, cold in
+  the cache (~5 ms for a demo batch of 64, ~5% of a 1/8-width raw step here, end to end), while a worker
+  has time to spare; there it is done a few frames at a time with NumPy, in the cache, straight into
+  shared memory.
+
+Both give the same values, bit for bit (tests/test_driving_datamodule.py; benchmarks/bench_driving_loader.py).
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from typing import Literal
 
 import numpy as np
 import torch
@@ -24,8 +30,11 @@ from torch.utils.data import get_worker_info
 
 from gazeattn import masks
 
+Input = Literal["raw", "hard", "soft", "baseline", "dual"]
+INPUTS = ("raw", "hard", "soft", "baseline", "dual")
 SCALE = np.float32(1.0 / 255.0)  # uint8 frames to [0, 1]
 IMAGE_KEYS = ("image",)  # (B, H, W, 3) uint8 arrays, delivered as (B, 3, H, W) channels-last views
+CHUNK = 2  # frames converted and masked together in the loader: with their temporaries they stay in the L2 cache
 
 
 def shared_tensor(array: np.ndarray) -> Tensor:
@@ -112,3 +121,88 @@ def to_model_batch(batch: dict[str, Tensor], input: str = "raw", lam: float = 0.
     else:
         raise ValueError(f"input: expected raw, hard, soft, baseline or dual, got {input!r}")
     return batch
+
+
+class FloatBatch:
+    """A float32 batch array (B, ...) filled a few rows at a time: compute rows [a, b) into `rows(a, b)`,
+    then `done(a, b)`; `tensor()` is the batch.
+
+    In a DataLoader worker the rows are computed in a small buffer and written with pwrite into a memfd (as
+    `shared_tensor`), which the training process maps without another copy. Outside workers (or without
+    memfd) rows are computed in place.
+    """
+
+    def __init__(self, shape: tuple[int, ...]) -> None:
+        self._fd = None
+        self._row_bytes = int(np.prod(shape[1:])) * 4
+        nbytes = self._row_bytes * shape[0]
+        if get_worker_info() is None or nbytes == 0:
+            self._tensor = torch.empty(shape, dtype=torch.float32)
+        elif hasattr(os, "memfd_create") and hasattr(torch.UntypedStorage, "_new_shared_fd_cpu"):
+            fd = os.memfd_create("gazeattn-batch", os.MFD_CLOEXEC)
+            try:
+                os.ftruncate(fd, nbytes)
+                storage = torch.UntypedStorage._new_shared_fd_cpu(fd, nbytes)  # maps a dup of fd, kept with it
+            finally:
+                os.close(fd)
+            self._fd = storage._share_fd_cpu_()[0]
+            self._tensor = torch.empty(0, dtype=torch.float32).set_(storage).view(shape)  # never touched here
+            self._buffer = np.empty((CHUNK, *shape[1:]), np.float32)
+        else:
+            self._tensor = torch.empty(shape, dtype=torch.float32).share_memory_()
+        if self._fd is None:
+            self._array = self._tensor.numpy()
+
+    def rows(self, a: int, b: int) -> np.ndarray:
+        """Where to compute rows [a, b) (at most CHUNK rows)."""
+        return self._array[a:b] if self._fd is None else self._buffer[: b - a]
+
+    def done(self, a: int, b: int) -> None:
+        """Rows [a, b) are computed."""
+        if self._fd is not None:
+            rows = self._buffer[: b - a]
+            if os.pwrite(self._fd, rows, a * self._row_bytes) != rows.nbytes:
+                raise OSError(f"short write of batch rows {a}..{b} to shared memory")
+
+    def tensor(self) -> torch.Tensor:
+        """The batch, (B, ...) float32."""
+        return self._tensor
+
+
+class ModelBatchCollate:
+    """A collate_fn giving the agents' batch from the loader: `to_model_batch(collate(samples))`, bit for bit,
+    but computed in the worker, CHUNK frames at a time (converted to float, then masked in place, dual: into
+    `image_masked`, while they are still in the cache), with NumPy into `FloatBatch`es."""
+
+    def __init__(self, input: Input = "raw", lam: float = 0.5, mean_map: np.ndarray | None = None) -> None:
+        if input not in INPUTS:
+            raise ValueError(f"input: expected raw, hard, soft, baseline or dual, got {input!r}")
+        if input == "baseline" and mean_map is None:
+            raise ValueError("input: 'baseline' needs the mean fixation map")
+        self.input, self.lam, self.mean_map = input, lam, mean_map
+
+    def __call__(self, samples: Sequence[dict[str, np.ndarray]]) -> dict[str, Tensor]:
+        arrays = SampleBatch.stack(samples).arrays
+        images, attention = arrays["image"], arrays.get("attention")
+        if self.input in ("hard", "soft", "dual") and attention is None:
+            raise ValueError(f"input: {self.input!r} needs the samples' attention maps")
+        rest = collate(SampleBatch({k: v for k, v in arrays.items() if k not in ("image", "attention")}))
+        raw = FloatBatch(images.shape)
+        masked = FloatBatch(images.shape) if self.input == "dual" else raw
+        for a, b in [(start, min(start + CHUNK, len(images))) for start in range(0, len(images), CHUNK)]:
+            frames = raw.rows(a, b)
+            np.multiply(images[a:b], SCALE, out=frames, dtype=np.float32)
+            out = masked.rows(a, b)
+            if self.input == "baseline":
+                masks.baseline(frames, self.mean_map, out=out)
+            elif self.input == "soft":
+                masks.soft(frames, attention[a:b], self.lam, out=out)
+            elif self.input != "raw":
+                masks.hard(frames, attention[a:b], out=out)
+            raw.done(a, b)
+            if masked is not raw:
+                masked.done(a, b)
+        batch = {"image": raw.tensor().permute(0, 3, 1, 2), **rest}
+        if self.input == "dual":
+            batch["image_masked"] = masked.tensor().permute(0, 3, 1, 2)
+        return batch

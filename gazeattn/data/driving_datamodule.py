@@ -3,9 +3,10 @@
 `input` picks what the agent sees (the paper's five agents): `raw`; `hard` (I * F), `soft`
 (lam * I + (1 - lam) * I * F), `baseline` (I * G, G the gaze training set's mean fixation map), all by
 `gazeattn.masks`; `dual` gives both `image` (raw) and `image_masked` (hard). The attention sidecars
-(docs/attention.md) are read lazily like the frames. The loaders deliver the stored bytes (uint8 frames and
-maps); `on_after_batch_transfer` converts and masks them on the training device
-(`gazeattn.data.driving_batch`). Batches follow docs/design.md (driving batch).
+(docs/attention.md) are read lazily like the frames. `convert_on` says where the frames become float and get
+masked: `device` (the loaders deliver the stored bytes, uint8 frames and maps, and `on_after_batch_transfer`
+converts and masks them on the training device), `loader` (in the workers), `auto` (device on an
+accelerator, loader on a CPU: `gazeattn.data.driving_batch` says why). Batches follow docs/design.md.
 """
 
 from __future__ import annotations
@@ -21,12 +22,12 @@ from lightning.pytorch import LightningDataModule
 from torch.utils.data import DataLoader, Dataset
 
 from gazeattn.data.cil_hdf5 import CILFrames, CILIndex, H5Handles, index_split, open_h5
-from gazeattn.data.driving_batch import SampleBatch, collate, to_model_batch
+from gazeattn.data.driving_batch import INPUTS, Input, ModelBatchCollate, SampleBatch, collate, to_model_batch
 from gazeattn.data.photometric import Photometric
 from gazeattn.data.resumable import ResumableTraining, run_seed
 from gazeattn.errors import DataError
 
-Input = Literal["raw", "hard", "soft", "baseline", "dual"]
+ConvertOn = Literal["auto", "device", "loader"]
 MAP_SHAPE = (88, 200)
 MEAN_MAP_FILE = "mean_map.h5"
 
@@ -149,11 +150,15 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
         num_workers: int = 2,
         speed_factor: float = 25.0,
         augment: bool = False,
+        convert_on: ConvertOn = "auto",
     ) -> None:
-        """root: the folder holding the splits; attention_root: the sidecars (default `<root>/attention`)."""
+        """root: the folder holding the splits; attention_root: the sidecars (default `<root>/attention`);
+        convert_on: where frames are converted to float and masked (device, loader, or auto: by the device)."""
         super().__init__()
-        if input not in ("raw", "hard", "soft", "baseline", "dual"):
+        if input not in INPUTS:
             raise ValueError(f"input: expected raw, hard, soft, baseline or dual, got {input!r}")
+        if convert_on not in ("auto", "device", "loader"):
+            raise ValueError(f"convert_on: expected auto, device or loader, got {convert_on!r}")
         if not 0.0 <= lam <= 1.0:
             raise ValueError(f"lam: the soft mask's brightness factor must be in [0, 1], got {lam}")
         if batch_size < 1 or num_workers < 0:
@@ -193,15 +198,27 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
             if name not in self.datasets:
                 self.datasets[name] = self.dataset(split, train)
 
+    def converts_in_loader(self) -> bool:
+        """Whether the loaders deliver the agents' batches (else uint8 ones, converted after the transfer).
+        `auto`: in the loader unless a trainer runs on an accelerator."""
+        mode = self.hparams.convert_on
+        if mode == "auto":
+            return self.trainer is None or self.trainer.strategy.root_device.type == "cpu"
+        return mode == "loader"
+
     def _loader(self, name: str, shuffle: bool) -> DataLoader:
-        workers, dataset, batch = self.hparams.num_workers, self.datasets[name], self.hparams.batch_size
-        sampler = self.train_sampler(len(dataset), batch, keys=True) if shuffle else None  # resumable order
-        return DataLoader(dataset, batch_size=batch, sampler=sampler,
-                          num_workers=workers, persistent_workers=workers > 0,
-                          collate_fn=self.datasets[name].collate)
+        hp, dataset = self.hparams, self.datasets[name]
+        sampler = self.train_sampler(len(dataset), hp.batch_size, keys=True) if shuffle else None  # resumable order
+        mean_map = self.mean_map() if hp.input == "baseline" else None
+        collate_fn = ModelBatchCollate(hp.input, hp.lam, mean_map) if self.converts_in_loader() else dataset.collate
+        return DataLoader(dataset, batch_size=hp.batch_size, sampler=sampler, num_workers=hp.num_workers,
+                          persistent_workers=hp.num_workers > 0, collate_fn=collate_fn)
 
     def on_after_batch_transfer(self, batch: dict[str, torch.Tensor], dataloader_idx: int) -> dict[str, torch.Tensor]:
-        """The agents' batch, on the device: frames to float in [0, 1], masked as `input` says."""
+        """The agents' batch, on the device: frames to float in [0, 1], masked as `input` says (batches the
+        loader made already, `convert_on: loader`, pass as they are)."""
+        if batch["image"].dtype != torch.uint8:
+            return batch
         hp = self.hparams
         mean_map = self.mean_map(batch["image"].device) if hp.input == "baseline" else None
         return to_model_batch(batch, hp.input, hp.lam, mean_map)
