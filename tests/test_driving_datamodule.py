@@ -138,6 +138,9 @@ def test_workers_give_the_same_batches(root, input, augment, convert_on):
             assert b[key].dtype == a[key].dtype and b[key].stride() == a[key].stride(), key
             assert torch.equal(a[key], b[key]), key
         assert b["image"].is_shared()  # the workers' batches reach this process in shared memory
+        if convert_on == "device":  # one shared file per batch, every key a view of it
+            assert len({t.untyped_storage().data_ptr() for t in b.values()}) == 1
+            assert all(t.data_ptr() % 64 == 0 for t in b.values())
 
 
 @pytest.mark.parametrize("convert_on", ["loader", "device"])

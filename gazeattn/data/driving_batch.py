@@ -4,11 +4,11 @@ Two places to turn stored frames into the agents' batch (float32 in [0, 1], mask
 `DrivingDataModule(convert_on=...)`, by default the first on an accelerator and the second on a CPU):
 
 - on the device: the workers batch the samples as stored (`collate`: (B, 3, H, W) uint8 frames with
-  channels-last strides, the (B, 88, 200) uint8 / float16 maps), written into shared memory once, and
+  channels-last strides, the (B, 88, 200) uint8 / float16 maps), written into one shared memory file, and
   `to_model_batch` converts and masks them after the transfer to the training device. A float32 batch is
   4x the bytes of its frames (a dual one 8x), and putting bytes into shared memory (kernel pages allocated,
-  zeroed, freed for every batch) was most of the workers' CPU time: this is ~2.3x (raw) and ~3.3x (dual) the
-  samples/s of the loader with 2 workers here, and 4x fewer bytes to a GPU.
+  zeroed, freed for every batch) was most of the workers' CPU time: the loader delivers ~3x (raw) and ~5x
+  (dual) the samples/s of the other way with 2 workers here, and sends 4x fewer bytes to a GPU.
 - in the loader (`ModelBatchCollate`): on a CPU the conversion would run in the training process, cold in
   the cache (~5 ms for a demo batch of 64, ~5% of a 1/8-width raw step here, end to end), while a worker
   has time to spare; there it is done a few frames at a time with NumPy, in the cache, straight into
@@ -37,25 +37,41 @@ IMAGE_KEYS = ("image",)  # (B, H, W, 3) uint8 arrays, delivered as (B, 3, H, W) 
 CHUNK = 2  # frames converted and masked together in the loader: with their temporaries they stay in the L2 cache
 
 
-def shared_tensor(array: np.ndarray) -> Tensor:
-    """`array` as a tensor. In a DataLoader worker its bytes go with one pwrite into a memfd that the training
-    process maps (no copy there): torch's own shared memory (what default_collate uses) is zero-filled and then
-    faulted in page by page before it is written. Outside workers (or without memfd) a plain tensor."""
-    array = np.ascontiguousarray(array)
-    if get_worker_info() is None or array.nbytes == 0:
-        return torch.from_numpy(array)
+ALIGN = 64  # byte alignment of each array in a batch's shared memory
+
+
+def shared_tensors(arrays: dict[str, np.ndarray]) -> dict[str, Tensor]:
+    """The arrays as tensors. In a DataLoader worker all of them go into one memfd (one pwrite each) that the
+    training process maps without a copy, as views of one storage: one file descriptor crosses per batch
+    (torch's pickler sends a shared storage once), not one per key, and torch's own shared memory (what
+    default_collate uses) would be zero-filled and faulted in page by page before being written. Outside
+    workers (or without memfd) plain tensors of the arrays."""
+    arrays = {key: np.ascontiguousarray(a) for key, a in arrays.items()}
+    if get_worker_info() is None:
+        return {key: torch.from_numpy(a) for key, a in arrays.items()}
     if not (hasattr(os, "memfd_create") and hasattr(torch.UntypedStorage, "_new_shared_fd_cpu")):
-        return torch.from_numpy(array).clone().share_memory_()
+        return {key: torch.from_numpy(a).clone().share_memory_() for key, a in arrays.items()}
+    offsets, nbytes = {}, 0
+    for key, a in arrays.items():
+        offsets[key] = nbytes
+        nbytes += -(-a.nbytes // ALIGN) * ALIGN
     fd = os.memfd_create("gazeattn-batch", os.MFD_CLOEXEC)
     try:
-        os.ftruncate(fd, array.nbytes)
-        storage = torch.UntypedStorage._new_shared_fd_cpu(fd, array.nbytes)  # maps a dup of fd, kept with it
-        if os.pwrite(fd, array, 0) != array.nbytes:
-            raise OSError(f"short write of a {array.shape} batch array to shared memory")
+        os.ftruncate(fd, max(nbytes, 1))
+        storage = torch.UntypedStorage._new_shared_fd_cpu(fd, max(nbytes, 1))  # maps a dup of fd, kept with it
+        for key, a in arrays.items():
+            if a.nbytes and os.pwrite(fd, a, offsets[key]) != a.nbytes:
+                raise OSError(f"short write of batch array {key!r} {a.shape} to shared memory")
     finally:
         os.close(fd)
-    dtype = torch.from_numpy(array[:0]).dtype
-    return torch.empty(0, dtype=dtype).set_(storage).view(array.shape)  # never touched in this process
+    out = {}
+    for key, a in arrays.items():  # views of the one storage, never touched in this process
+        dtype = torch.from_numpy(a[:0]).dtype
+        itemsize = a.dtype.itemsize
+        strides = [s // itemsize for s in a.strides] if a.nbytes else None
+        view = torch.empty(0, dtype=dtype)
+        out[key] = view.set_(storage, offsets[key] // itemsize, a.shape, strides) if a.nbytes else view.view(a.shape)
+    return out
 
 
 class SampleBatch(Sequence):
@@ -81,11 +97,8 @@ def collate(samples: Sequence[dict[str, np.ndarray]]) -> dict[str, Tensor]:
     """The loader batch of NumPy samples (a list, or a `SampleBatch`): every key stacked, in shared memory in a
     worker; `image` (B, H, W, 3) uint8 as its (B, 3, H, W) view. np.stack, since torch.stack of uint8 frames was
     ~20x slower here."""
-    batch = {}
-    for key, array in SampleBatch.stack(samples).arrays.items():
-        tensor = shared_tensor(array)
-        batch[key] = tensor.permute(0, 3, 1, 2) if key in IMAGE_KEYS else tensor
-    return batch
+    tensors = shared_tensors(SampleBatch.stack(samples).arrays)
+    return {key: t.permute(0, 3, 1, 2) if key in IMAGE_KEYS else t for key, t in tensors.items()}
 
 
 def frames_to_float(image: Tensor) -> Tensor:
