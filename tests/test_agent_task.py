@@ -127,3 +127,18 @@ def test_table2_mean_and_std_over_seeds(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(DataError, match="no table2_row.csv inside"):
         table2([tmp_path / "empty"])
+
+
+def test_converting_on_the_device_trains_as_converting_in_the_loader(tmp_path):
+    """`convert_on: device` (uint8 batches, float and masks in on_after_batch_transfer, called by the Trainer)
+    trains the dual agent exactly as `loader` (the loader's float batches): the same validation curve."""
+    root = write_cil_root(tmp_path / "cil", train_files=2, val_files=1, rows=12)
+    write_attention(root, "SeqTrain")
+    write_attention(root, "SeqVal")
+    curves = {}
+    for convert_on in ("loader", "device"):
+        logs = tmp_path / convert_on
+        args = [*_cli_args("agent_dual.yaml", root, logs), "--data.init_args.convert_on", convert_on]
+        assert main(["fit", *args, "--seed_everything", "7"]) == 0
+        curves[convert_on] = _read(logs / "agents" / "dual" / "version_0" / "val_curve.csv")
+    assert len(curves["device"]) == 2 and curves["device"] == curves["loader"]
