@@ -55,8 +55,9 @@ def main() -> None:
     t_ref, ref = timed(lambda: [reference(uv[t]) for t in range(REF_FRAMES)])
     ours = [fixation_map(uv[t], valid, SIZE, SIZE, SIGMA) for t in range(REF_FRAMES)]
     diff = max(float(np.abs(ours[t] - ref[t]).max() / ref[t].max()) for t in range(REF_FRAMES))
-    # maps are dropped as made, as a consumer writing them out would: fresh memory is not what is timed
-    t_ours, _ = timed(lambda: [fixation_map(uv[t], valid, SIZE, SIZE, SIGMA).sum() for t in range(FRAMES)])
+    # maps are dropped as made, as a consumer writing them out would (fresh memory is not what is timed), and
+    # nothing else is done with them: the reference's time is its maps alone too
+    t_ours, _ = timed(lambda: [fixation_map(uv[t], valid, SIZE, SIZE, SIGMA).shape for t in range(FRAMES)])
 
     # the episode path: a camera standing still, the same gaze 20 m ahead; maps in chunks, as prepare does
     K = intrinsics(SIZE, SIZE, 90.0)
@@ -64,7 +65,7 @@ def main() -> None:
     gaze_world = unproject(track, np.full(len(track), 20.0), pose, K)
     t_ep, _ = timed(
         lambda: [
-            episode_fixation_maps(gaze_world[a : a + CHUNK], pose[a : a + CHUNK], K, SIZE, SIZE, SIGMA)[0].sum()
+            episode_fixation_maps(gaze_world[a : a + CHUNK], pose[a : a + CHUNK], K, SIZE, SIZE, SIGMA)[0].shape
             for a in range(0, FRAMES, CHUNK)
         ]
     )
