@@ -10,7 +10,7 @@ Two places to turn stored frames into the agents' batch (float32 in [0, 1], mask
   zeroed, freed for every batch) was most of the workers' CPU time: the loader delivers ~3x (raw) and ~5x
   (dual) the samples/s of the other way with 2 workers here, and sends 4x fewer bytes to a GPU.
 - in the loader (`ModelBatchCollate`): on a CPU the conversion would run in the training process, cold in
-  the cache (~5 ms for a demo batch of 64, ~5% of a 1/8-width raw step here, end to end), while a worker
+  the cache (~5 ms for a demo batch of 64: +6% on a 1/8-width raw demo run here, end to end), while a worker
   has time to spare; there it is done a few frames at a time with NumPy, in the cache, straight into
   shared memory.
 
@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 import torch
@@ -31,12 +31,10 @@ from torch.utils.data import get_worker_info
 from gazeattn import masks
 
 Input = Literal["raw", "hard", "soft", "baseline", "dual"]
-INPUTS = ("raw", "hard", "soft", "baseline", "dual")
+INPUTS = get_args(Input)
 SCALE = np.float32(1.0 / 255.0)  # uint8 frames to [0, 1]
 IMAGE_KEYS = ("image",)  # (B, H, W, 3) uint8 arrays, delivered as (B, 3, H, W) channels-last views
 CHUNK = 2  # frames converted and masked together in the loader: with their temporaries they stay in the L2 cache
-
-
 ALIGN = 64  # byte alignment of each array in a batch's shared memory
 
 
@@ -108,7 +106,7 @@ def frames_to_float(image: Tensor) -> Tensor:
     return image.to(torch.float32).mul_(float(SCALE))
 
 
-def to_model_batch(batch: dict[str, Tensor], input: str = "raw", lam: float = 0.5,
+def to_model_batch(batch: dict[str, Tensor], input: Input = "raw", lam: float = 0.5,
                    mean_map: Tensor | None = None) -> dict[str, Tensor]:
     """The agents' batch (docs/design.md) of a loader batch, on the batch's device: `image` float in [0, 1],
     masked as `input` says (hard, soft with `lam`, baseline with the mean map G (H, W)); `dual` adds the hard

@@ -167,17 +167,18 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
         self.root = Path(root)
         self.attention_root = Path(attention_root) if attention_root else self.root / "attention"
         self.datasets: dict[str, DrivingDataset] = {}
-        self._mean_maps: dict[str, np.ndarray | torch.Tensor] = {}  # G read once, and on each batch device
+        self._mean_map: np.ndarray | None = None  # G, read once
+        self._mean_map_on: dict[str, torch.Tensor] = {}  # G on each device batches went to
 
     def mean_map(self, device: torch.device | None = None) -> np.ndarray | torch.Tensor:
         """The baseline map G (88, 200) float32, read once: NumPy, or a tensor on `device`."""
-        if "numpy" not in self._mean_maps:
-            self._mean_maps["numpy"] = read_mean_map(self.attention_root)
+        if self._mean_map is None:
+            self._mean_map = read_mean_map(self.attention_root)
         if device is None:
-            return self._mean_maps["numpy"]
-        if str(device) not in self._mean_maps:
-            self._mean_maps[str(device)] = torch.from_numpy(self._mean_maps["numpy"]).to(device)
-        return self._mean_maps[str(device)]
+            return self._mean_map
+        if str(device) not in self._mean_map_on:
+            self._mean_map_on[str(device)] = torch.from_numpy(self._mean_map).to(device)
+        return self._mean_map_on[str(device)]
 
     def dataset(self, split: str, train: bool = False) -> DrivingDataset:
         """The dataset of one split folder with this module's input, masks and (for training) augmentation."""
