@@ -159,6 +159,19 @@ def test_workers_under_the_file_system_sharing_strategy(root, convert_on):
         torch.multiprocessing.set_sharing_strategy(before)
 
 
+@pytest.mark.parametrize("convert_on", ["loader", "device"])
+def test_workers_without_memfd(root, convert_on, monkeypatch):
+    """Where os.memfd_create is missing (not Linux), worker batches go through torch's shared memory instead."""
+    monkeypatch.delattr("os.memfd_create")  # the forked workers inherit the patch
+    kw = {"input": "dual", "batch_size": 5, "convert_on": convert_on}
+    dm0, dm2 = DrivingDataModule(str(root), num_workers=0, **kw), DrivingDataModule(str(root), num_workers=2, **kw)
+    dm0.setup("fit")
+    dm2.setup("fit")
+    for a, b in zip(dm0.train_dataloader(), dm2.train_dataloader(), strict=True):
+        assert list(a) == list(b) and all(torch.equal(a[key], b[key]) for key in a)
+        assert b["image"].is_shared()
+
+
 @pytest.fixture()
 def mixed_root(tmp_path):
     """3 train files of 10 rows: NaN targets in rows 9 (file 0) and 10, 14 (file 1); varied maps, one all zero,
