@@ -119,6 +119,8 @@ def to_model_batch(batch: dict[str, Tensor], input: Input = "raw", lam: float = 
     masked as `input` says (hard, soft with `lam`, baseline with the mean map G (H, W)); `dual` adds the hard
     mask as `image_masked` and keeps `image` raw. `attention` is used up. The values are those of
     `gazeattn.masks` on the float frames, bit for bit."""
+    if input not in INPUTS:
+        raise ValueError(f"input: expected raw, hard, soft, baseline or dual, got {input!r}")
     batch = dict(batch)
     attention = batch.pop("attention", None)
     if input in ("hard", "soft", "dual") and attention is None:
@@ -134,10 +136,8 @@ def to_model_batch(batch: dict[str, Tensor], input: Input = "raw", lam: float = 
         batch["image"] = masks.soft(frames, attention, lam, out=frames)
     elif input == "hard":
         batch["image"] = masks.hard(frames, attention, out=frames)
-    elif input == "dual":
+    else:  # dual
         batch["image"], batch["image_masked"] = frames, masks.hard(frames, attention, out=torch.empty_like(frames))
-    else:
-        raise ValueError(f"input: expected raw, hard, soft, baseline or dual, got {input!r}")
     return batch
 
 
