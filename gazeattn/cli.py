@@ -30,15 +30,34 @@ def _load(target: str):
     return getattr(importlib.import_module(module), func)
 
 
+# Trainer arguments annotated Union[float, int]: jsonargparse tries float first, so `--trainer.limit_val_batches 1`
+# (one batch) arrived as 1.0 (all of them). Parsed int first, a whole number stays a count and 0.5 a fraction.
+BATCH_COUNTS = ("limit_train_batches", "limit_val_batches", "limit_test_batches", "limit_predict_batches",
+                "overfit_batches")
+
+
+def _count_first(parser) -> None:
+    """Make the trainer's batch-count arguments parse whole numbers as int (see BATCH_COUNTS)."""
+    for action in parser._actions:
+        if getattr(action, "dest", "").removeprefix("trainer.") in BATCH_COUNTS and hasattr(action, "_typehint"):
+            action._typehint = int | float | None
+
+
 def lightning_main(args: list[str] | None = None, run: bool = True):
     """LightningCLI over every LightningModule and LightningDataModule (subclass mode)."""
     from lightning.pytorch import LightningDataModule, LightningModule
     from lightning.pytorch.cli import LightningCLI
 
-    import gazeattn.data  # noqa: F401  (registers the DataModules)
-    import gazeattn.tasks  # noqa: F401  (registers the tasks)
+    import gazeattn.callbacks  # noqa: F401  (imported: configs can name the classes by their short names)
+    import gazeattn.data  # noqa: F401
+    import gazeattn.models  # noqa: F401
+    import gazeattn.tasks  # noqa: F401
 
-    return LightningCLI(
+    class GazeattnCLI(LightningCLI):
+        def add_arguments_to_parser(self, parser) -> None:  # called for each subcommand's parser
+            _count_first(parser)
+
+    return GazeattnCLI(
         LightningModule,
         LightningDataModule,
         subclass_mode_model=True,

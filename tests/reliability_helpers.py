@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import torch
+from config_helpers import fit_configs
 from driving_helpers import write_cil_root
 from gaze_data_helpers import write_dreyeve
 from lightning.pytorch import Callback
@@ -19,7 +20,6 @@ from lightning.pytorch import Callback
 from gazeattn.data.prepare import prepare
 
 ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = ROOT / "configs" / "demo"
 QUIET = ["--trainer.enable_progress_bar", "false", "--trainer.enable_model_summary", "false"]
 
 
@@ -50,7 +50,7 @@ def gaze_cache(root: Path) -> Path:
 def saliency_args(cache: Path, logs: Path, steps: int = 8, version: str = "run", every: int = 2) -> list[str]:
     """`fit` arguments of the demo RGB branch on `gaze_cache` (4-frame clips, random crops and flips, batch 4)."""
     return [
-        "--config", str(CONFIGS / "gaze_rgb_branch.yaml"),
+        *fit_configs("gaze/rgb_branch"),
         "--data.init_args.cache", str(cache), "--data.init_args.clip_length", "4",
         "--data.init_args.crop_size", "16", "--data.init_args.batch_size", "4",
         "--data.init_args.num_workers", "0", "--data.init_args.eval_stride", "1",
@@ -70,10 +70,10 @@ def cil_root(root: Path) -> Path:
 
 
 def agent_args(cil: Path, logs: Path, steps: int = 8, version: str = "run", every: int = 2,
-               config: str = "agent_raw.yaml") -> list[str]:  # fmt: skip
+               agent: str = "raw") -> list[str]:  # fmt: skip
     """`fit` arguments of a demo agent (CIL width 1/16 with dropout, batch 8) on `cil_root`."""
     return [
-        "--config", str(CONFIGS / config), "--data.init_args.root", str(cil),
+        *fit_configs(f"agents/{agent}/seed1"), "--data.init_args.root", str(cil),
         "--data.init_args.batch_size", "8", "--data.init_args.num_workers", "0",
         "--model.init_args.model.init_args.width", "0.0625",
         "--trainer.max_steps", str(steps), "--trainer.val_check_interval", str(every * 2),

@@ -7,16 +7,17 @@ from pathlib import Path
 
 import pytest
 import torch
+from config_helpers import fit_configs
 from driving_helpers import write_attention, write_cil_root
 from torch import nn
 
 from gazeattn.cli import main
 from gazeattn.errors import DataError
 from gazeattn.metrics.control import CODEVILLA_WEIGHTS
-from gazeattn.reports.table2 import summarise, table2, write_row
-from gazeattn.tasks.agent import AgentTask, write_curve_point
-
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+from gazeattn.reports.table2 import summarise, table2
+from gazeattn.runs import write_curve_point
+from gazeattn.runs import write_table2_row as write_row
+from gazeattn.tasks.agent import AgentTask
 
 
 class Fixed(nn.Module):
@@ -60,9 +61,9 @@ def test_curve_points_replace_those_of_a_resumed_run(tmp_path):
     assert [(r["step"], r["mae"]) for r in _read(path)] == [("50", "0.5"), ("100", "0.35"), ("150", "0.25")]
 
 
-def _cli_args(config: str, root: Path, logs: Path) -> list[str]:
+def _cli_args(agent: str, root: Path, logs: Path) -> list[str]:
     return [
-        "--config", str(CONFIGS / "demo" / config),
+        *fit_configs(f"agents/{agent}/seed1"),
         "--data.init_args.root", str(root),
         "--data.init_args.batch_size", "8",
         "--data.init_args.num_workers", "0",
@@ -89,9 +90,9 @@ def test_fit_then_test_writes_curve_and_table2_row(tmp_path, agent):
         write_attention(root, "SeqTrain")
         write_attention(root, "SeqVal")
     logs = tmp_path / "logs"
-    args = _cli_args(f"agent_{agent}.yaml", root, logs)
+    args = _cli_args(agent, root, logs)
     assert main(["fit", *args, "--seed_everything", "7"]) == 0
-    run = logs / "agents" / agent / "version_0"
+    run = logs / "demo" / "agents" / agent / "seed1"  # the run's own folder, named by its config
     curve = _read(run / "val_curve.csv")
     assert [r["step"] for r in curve] == ["3", "6"]
     assert all(float(r["mse"]) > 0 and float(r["mae"]) > 0 for r in curve)
@@ -102,8 +103,9 @@ def test_fit_then_test_writes_curve_and_table2_row(tmp_path, agent):
     ckpt = run / "checkpoints" / "last.ckpt"
     assert torch.load(ckpt, weights_only=True)["global_step"] == 6  # no pickled code in the checkpoint
 
-    assert main(["test", *args, "--ckpt_path", str(ckpt)]) == 0
-    (row,) = _read(logs / "agents" / agent / "version_1" / "table2_row.csv")
+    assert main(["test", *args, "--trainer.logger.init_args.version", "elsewhere", "--ckpt_path", str(ckpt)]) == 0
+    (row,) = _read(run / "table2_row.csv")  # into the run it tests, whatever the logger's folder
+    assert not (logs / "demo" / "elsewhere" / "table2_row.csv").exists()
     assert row["agent"] == agent and row["seed"] == "7" and row["step"] == "6"
     assert float(row["mse"]) == pytest.approx(float(curve[-1]["mse"]), rel=1e-5)  # val = the test split
 
@@ -138,7 +140,7 @@ def test_converting_on_the_device_trains_as_converting_in_the_loader(tmp_path):
     curves = {}
     for convert_on in ("loader", "device"):
         logs = tmp_path / convert_on
-        args = [*_cli_args("agent_dual.yaml", root, logs), "--data.init_args.convert_on", convert_on]
+        args = [*_cli_args("dual", root, logs), "--data.init_args.convert_on", convert_on]
         assert main(["fit", *args, "--seed_everything", "7"]) == 0
-        curves[convert_on] = _read(logs / "agents" / "dual" / "version_0" / "val_curve.csv")
+        curves[convert_on] = _read(logs / "demo" / "agents" / "dual" / "seed1" / "val_curve.csv")
     assert len(curves["device"]) == 2 and curves["device"] == curves["loader"]

@@ -11,18 +11,18 @@ import h5py
 import numpy as np
 import pytest
 import torch
+from config_helpers import attention_configs
 from driving_helpers import write_cil_root
 
-from gazeattn.callbacks.attention_writer import SOURCE_FILE, write_sidecar
+from gazeattn.checkpoints import model_class_name
 from gazeattn.cli import main
 from gazeattn.data import cache as gaze_cache
 from gazeattn.data.driving_clips import ClipBatches, DrivingClipsDataModule, SidecarSampler
-from gazeattn.data.driving_datamodule import read_mean_map
+from gazeattn.data.sidecars import SOURCE_FILE, read_mean_map, write_sidecar
 from gazeattn.flow import farneback
-from gazeattn.models.dreyeve import IntentionBranched, SaliencyBranch, model_class_name
+from gazeattn.models.dreyeve import IntentionBranched, SaliencyBranch
 from gazeattn.tasks.predict_attention import AttentionPredictor, max_scaled
 
-CONFIG = Path(__file__).resolve().parents[1] / "configs" / "demo" / "attention.yaml"
 SIZES = {"frames": 4, "coarse_size": 16, "full_size": 32, "crop_size": 16, "width": 0.0625, "prior": True}  # as configs/demo
 FARNEBACK = {"pyr_scale": 0.5, "levels": 1, "winsize": 5, "iterations": 2, "poly_n": 5, "poly_sigma": 1.1,
              "flags": 0}
@@ -64,7 +64,7 @@ def setup(tmp_path):
 
 def _args(root, cache, ckpt, *extra):
     sizes = [f"--model.init_args.model.init_args.{k}={v}" for k, v in SIZES.items()]
-    return ["predict", "--config", str(CONFIG), f"--model.init_args.checkpoint={ckpt}", *sizes,
+    return ["predict", *attention_configs(), f"--model.init_args.checkpoint={ckpt}", *sizes,
             f"--data.init_args.root={root}", f"--data.init_args.cache={cache}", "--data.init_args.frames=4",
             "--data.init_args.batch_size=5", "--data.init_args.num_workers=0",
             "--trainer.enable_progress_bar=false", *extra]

@@ -148,7 +148,7 @@ def test_loaders_with_workers_and_mean_map(cache):
             torch.testing.assert_close(a[key], b[key])
     g = dm.mean_map()
     assert g.shape == (32, 32) and float(g.sum()) == pytest.approx(1.0, abs=1e-5)
-    np.testing.assert_array_equal(g.numpy(), read_mean_map(cache))
+    np.testing.assert_array_equal(g, read_mean_map(cache))
 
 
 def test_instantiable_from_a_lightning_cli_config(cache):

@@ -8,11 +8,12 @@ import pytest
 import torch
 from saliency_helpers import DEMO, make_batch
 
+from gazeattn.checkpoints import model_class_name
 from gazeattn.errors import DataError
 from gazeattn.metrics.functional import kld
 from gazeattn.models.c3d import Coarse
 from gazeattn.models.deepgaze import DeepGaze, gaussian_blur
-from gazeattn.models.dreyeve import IntentionBranched, MultiBranch, SaliencyBranch, model_class_name
+from gazeattn.models.dreyeve import IntentionBranched, MultiBranch, SaliencyBranch
 from gazeattn.models.mean_map import MeanMap
 from gazeattn.models.mlnet import MLNet
 from gazeattn.models.rmdn import RMDN, mixture_log_density

@@ -13,8 +13,9 @@ import json
 
 import pytest
 import yaml
+from config_helpers import ROOT, fit_configs
 from gaze_data_helpers import edit_csv, write_recording
-from reliability_helpers import CONFIGS, agent_args, cil_root, gaze_cache, saliency_args
+from reliability_helpers import agent_args, cil_root, gaze_cache, saliency_args
 
 from gazeattn.cli import main
 
@@ -58,16 +59,21 @@ def test_truncated_cache_episode(tmp_path, capsys):
     assert f"{path}: not a readable HDF5 file" in _one_line_error(capsys)
 
 
+CONFIGS = ROOT / "configs"
+
+
 def test_config_key_typo_is_refused(tmp_path, capsys):
     cil = cil_root(tmp_path)
     with pytest.raises(SystemExit) as done:
         main(["fit", *agent_args(cil, tmp_path / "logs", steps=1), "--trainer.max_stepz", "3"])
     assert done.value.code == 2 and "unrecognized arguments: --trainer.max_stepz" in capsys.readouterr().err
-    config = yaml.safe_load((CONFIGS / "agent_raw.yaml").read_text())
+    config = yaml.safe_load((CONFIGS / "data" / "driving.yaml").read_text())
     config["data"]["init_args"]["batch_sise"] = 8
     path = tmp_path / "typo.yaml"
     path.write_text(json.dumps(config))
+    configs = fit_configs("agents/raw/seed1")
+    configs[configs.index(str(CONFIGS / "data" / "driving.yaml"))] = str(path)
     with pytest.raises(SystemExit) as done:
-        main(["fit", "--config", str(path), "--data.init_args.root", str(cil)])
+        main(["fit", *configs, "--data.init_args.root", str(cil)])
     assert done.value.code == 2 and "batch_sise" in capsys.readouterr().err
     assert not (tmp_path / "logs").exists()

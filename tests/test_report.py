@@ -9,13 +9,13 @@ import pytest
 import torch
 from driving_helpers import write_attention, write_cil_root, write_mean_map
 
-from gazeattn.callbacks.test_examples import EXAMPLES_FILE, SaliencyTestExamples
+from gazeattn.callbacks.test_examples import SaliencyTestExamples
 from gazeattn.errors import DataError
 from gazeattn.reports import report as report_module
 from gazeattn.reports.figures import overlay
-from gazeattn.reports.table1 import write_row as write_table1_row
-from gazeattn.reports.table2 import write_row as write_table2_row
-from gazeattn.tasks.agent import CURVE_FILE
+from gazeattn.runs import CURVE as CURVE_FILE
+from gazeattn.runs import EXAMPLES as EXAMPLES_FILE
+from gazeattn.runs import write_table1_row, write_table2_row
 
 GAZE = {"gaze/mean": ("Mean fixation map", 1.30, 0.50), "gaze/plain": ("DR(eye)VE", 1.00, 0.60),
         "gaze/ib": ("Intention-Branched DR(eye)VE", 0.90, 0.65)}

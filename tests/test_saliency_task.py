@@ -15,6 +15,7 @@ from gazeattn.callbacks.saliency_images import grid, overlay
 from gazeattn.cli import main
 from gazeattn.metrics.functional import cc, kld
 from gazeattn.models.dreyeve import MultiBranch, SaliencyBranch
+from gazeattn.models.gaze_model import GazeModel
 from gazeattn.models.mean_map import MeanMap
 from gazeattn.models.mlnet import MLNet
 from gazeattn.tasks.saliency import SaliencyTask
@@ -22,7 +23,7 @@ from gazeattn.tasks.saliency import SaliencyTask
 ROOT = Path(__file__).resolve().parents[1]
 
 
-class DrivingOracle(torch.nn.Module):
+class DrivingOracle(GazeModel):
     """Predicts the target on driving frames and a uniform map on the others."""
 
     def __init__(self):
@@ -216,16 +217,3 @@ def _cli_error(argv: list[str], capsys) -> str:
     return err
 
 
-CONFIGS = sorted((ROOT / "configs" / "gaze").glob("*.yaml")) + sorted(
-    (ROOT / "configs" / "demo").glob("gaze_*.yaml")
-)
-
-
-@pytest.mark.parametrize("config", CONFIGS, ids=lambda p: f"{p.parent.name}/{p.name}")
-def test_gaze_configs_parse(config, capsys):
-    with pytest.raises(SystemExit) as done:
-        main(["fit", "--config", str(config), "--print_config"])
-    assert done.value.code == 0
-    printed = yaml.safe_load(capsys.readouterr().out)
-    assert printed["model"]["class_path"] == "gazeattn.tasks.saliency.SaliencyTask"
-    assert printed["data"]["class_path"] == "gazeattn.data.gaze_datamodule.GazeDataModule"

@@ -10,9 +10,10 @@ import pytest
 import torch
 from reliability_helpers import agent_args, cil_root
 
+from gazeattn.checkpoints import load_model_weights
 from gazeattn.cli import main
 from gazeattn.errors import DataError
-from gazeattn.models.dreyeve import SaliencyBranch, load_model_weights
+from gazeattn.models.dreyeve import SaliencyBranch
 
 PACKAGE = Path(__file__).resolve().parents[1] / "gazeattn"
 

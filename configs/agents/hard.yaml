@@ -1,41 +1,19 @@
-# Hard agent: CIL on hard-masked frames, I * F (F the predicted attention map).
-# Paper size: CIL width 1, batch 120, Adam lr 2e-4, test-set validation every 10,000 steps.
-# gazeattn fit --config <this> --seed_everything 1   (the paper averages three seeds); then
-# gazeattn test --config <this> --ckpt_path <log dir>/checkpoints/last.ckpt  -> table2_row.csv in the log dir
-seed_everything: 1
+# Hard agent: CIL on hard-masked frames, I * F (F the intention-branched model's attention map).
+# Paper values (configs/trainer/agent.yaml, configs/data/driving.yaml): CIL width 1, batch 120, Adam 2e-4.
+# gazeattn fit --config configs/trainer/agent.yaml --config configs/data/driving.yaml --config configs/agents/hard.yaml --config configs/paper/agents.yaml --seed_everything 1
 trainer:
-  max_steps: 200000
-  val_check_interval: 10000
-  check_val_every_n_epoch: null
-  num_sanity_val_steps: 0
-  log_every_n_steps: 100
   logger:
-    class_path: lightning.pytorch.loggers.TensorBoardLogger
     init_args:
-      save_dir: lightning_logs
-      name: agents/hard
-  callbacks:
-    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args:
-        every_n_train_steps: 10000
-        save_last: true
-        save_top_k: 1
+      version: agents/hard/seed1   # pass the seed's folder with --trainer.logger.init_args.version agents/hard/seedN
 model:
-  class_path: gazeattn.tasks.agent.AgentTask
+  class_path: AgentTask
   init_args:
     agent: hard
     lr: 2.0e-4
     model:
-      class_path: gazeattn.models.cil.CIL
+      class_path: CIL
       init_args:
         width: 1.0
 data:
-  class_path: gazeattn.data.driving_datamodule.DrivingDataModule
   init_args:
-    root: data/corl2017
     input: hard
-    batch_size: 120
-    num_workers: 4
-    speed_factor: 25.0
-    augment: false
-    convert_on: auto   # frames to float and masked on the GPU after the transfer (uint8 crosses), in the workers on a CPU

@@ -1,6 +1,7 @@
 # make demo = gazeattn demo --config configs/demo/pipeline.yaml
 # The whole paper on the synthetic world, at demo size (2-core CPU). Each stage is skipped when its outputs
-# are complete, so a second run only does what is missing. Runs go to lightning_logs/demo/<run>.
+# are complete, so a second run only does what is missing. Every stage gets the pipeline's roots: the data
+# under {data}, the runs under {logs}/<run>, the report in {report}.
 logs: lightning_logs/demo
 report: reports/demo
 data: data/demo
@@ -8,40 +9,53 @@ threads: 1   # tiny models: one intra-op thread each is several times faster on 
 stages:
   # 1. the synthetic world: gaze recordings (Town01/Town02) and CoRL2017 expert data
   - name: synth
-    run: synth --config configs/demo/synth.yaml
+    run: synth --config configs/demo/synth.yaml --out {data}
     done: ["{data}/recordings", "{data}/corl2017/SeqTrain", "{data}/corl2017/SeqVal"]
   # 2. the gaze cache: frames, Farneback flow, fixation maps, mean map
   - name: prepare
-    run: prepare --config configs/demo/prepare.yaml
+    run: prepare --config configs/demo/prepare.yaml --root {data} --cache {data}/gaze_cache
     done: ["{data}/gaze_cache/index.json", "{data}/gaze_cache/mean_map.h5"]
   # 3. gaze models (Table I): the branches alone, then fused, then intention-branched; the baselines
   - name: gaze_branches
-    fit: configs/demo/gaze_{branch}_branch.yaml
+    fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, "configs/gaze/{branch}_branch.yaml",
+          configs/demo/gaze.yaml, configs/demo/dreyeve.yaml]
     run_name: gaze/{branch}_branch
+    args: [--data.init_args.cache, "{data}/gaze_cache"]
     foreach: {branch: [rgb, flow]}
   - name: gaze_fusion
-    fit: configs/demo/gaze_fusion.yaml
+    fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, configs/gaze/fusion.yaml,
+          configs/demo/gaze.yaml, configs/demo/dreyeve.yaml, configs/demo/fusion.yaml]
     run_name: gaze/fusion
-    args: [--model.init_args.model.init_args.checkpoints.rgb, "{ckpt:gaze/rgb_branch}",
-           --model.init_args.model.init_args.checkpoints.flow, "{ckpt:gaze/flow_branch}"]
+    args: [--data.init_args.cache, "{data}/gaze_cache",
+           --model.init_args.model.init_args.checkpoints.rgb, "{logs}/gaze/rgb_branch",
+           --model.init_args.model.init_args.checkpoints.flow, "{logs}/gaze/flow_branch"]
   - name: gaze_intention
-    fit: configs/demo/gaze_intention.yaml
+    fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, configs/gaze/intention.yaml,
+          configs/demo/gaze.yaml, configs/demo/dreyeve.yaml, configs/demo/intention.yaml]
     run_name: gaze/intention
-    args: [--model.init_args.model.init_args.checkpoints.rgb, "{ckpt:gaze/rgb_branch}",
-           --model.init_args.model.init_args.checkpoints.flow, "{ckpt:gaze/flow_branch}"]
+    args: [--data.init_args.cache, "{data}/gaze_cache",
+           --model.init_args.model.init_args.checkpoints.rgb, "{logs}/gaze/rgb_branch",
+           --model.init_args.model.init_args.checkpoints.flow, "{logs}/gaze/flow_branch"]
   - name: gaze_baselines
-    fit: configs/demo/gaze_{model}.yaml
+    fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, "configs/gaze/{model}.yaml",
+          configs/demo/gaze.yaml, "configs/demo/{size}.yaml"]
     run_name: gaze/{model}
-    foreach: {model: [mean_map, mlnet, rmdn, deepgaze]}
+    args: [--data.init_args.cache, "{data}/gaze_cache"]
+    foreach: {model: [mean_map, mlnet, rmdn, deepgaze], size: [mean_map, image_models, rmdn, image_models]}
+    zip: true
   # 4. attention maps for every driving frame, with the intention-branched model (resumable by itself)
   - name: attention
-    run: predict --config configs/demo/attention.yaml --model.init_args.checkpoint {ckpt:gaze/intention}
+    run: >-
+      predict --config configs/predict/attention.yaml --config configs/demo/attention.yaml
+      --model.init_args.checkpoint {logs}/gaze/intention
+      --data.init_args.root {data}/corl2017 --data.init_args.cache {data}/gaze_cache
   # 5. the five agents, three seeds each
   - name: agents
-    fit: configs/demo/agent_{agent}.yaml
+    fit: [configs/trainer/agent.yaml, configs/data/driving.yaml, "configs/agents/{agent}.yaml",
+          configs/demo/agents.yaml]
     run_name: agents/{agent}/seed{seed}
-    args: [--seed_everything, "{seed}"]
+    args: [--seed_everything, "{seed}", --data.init_args.root, "{data}/corl2017"]
     foreach: {agent: [raw, hard, soft, baseline, dual], seed: [1, 2, 3]}
   # 6. the report: tables, figures, the paper's claims against the measured numbers
   - name: report
-    run: report --config configs/demo/report.yaml
+    run: report --config configs/demo/report.yaml --logs {logs} --out {report} --cil_root {data}/corl2017

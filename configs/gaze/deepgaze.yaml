@@ -1,46 +1,17 @@
 # DeepGaze II-style baseline (Table I): VGG-19 features trained from scratch (the paper uses the pretrained
 # model, which cannot be fetched here), readout 16-32-2-1, blur, centre bias from the mean map, softmax.
-# Paper size: 16-frame clips, 448x448 full / 112x112 coarse and crop, full widths, batch 16, Adam 1e-4,
-# ReduceLROnPlateau(0.5, patience 5, min 1e-6) on val/kld (DR(eye)VE's schedule).
-# gazeattn fit --config configs/gaze/deepgaze.yaml; then
-# gazeattn test --config configs/gaze/deepgaze.yaml --ckpt_path <log dir>/checkpoints/last.ckpt -> table1_row.csv there
-seed_everything: 1
 trainer:
-  max_steps: 100000
-  val_check_interval: 2000
-  check_val_every_n_epoch: null
-  num_sanity_val_steps: 0
-  log_every_n_steps: 100
   logger:
-    class_path: lightning.pytorch.loggers.TensorBoardLogger
     init_args:
-      save_dir: lightning_logs
-      name: gaze/deepgaze
-  callbacks:
-    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args:
-        save_last: true
-    - class_path: gazeattn.callbacks.saliency_images.SaliencyImages
-      init_args:
-        num_images: 4
+      version: gaze/deepgaze
 model:
-  class_path: gazeattn.tasks.saliency.SaliencyTask
+  class_path: SaliencyTask
   init_args:
     name: DeepGaze II
     lr: 1.0e-4
     plateau_patience: 5
     model:
-      class_path: gazeattn.models.deepgaze.DeepGaze
+      class_path: DeepGaze
       init_args:
         full_size: 448
         width: 1.0
-data:
-  class_path: gazeattn.data.gaze_datamodule.GazeDataModule
-  init_args:
-    cache: data/paper/gaze_cache
-    domains: rgb
-    clip_length: 16
-    crop_size: 112
-    batch_size: 16
-    num_workers: 4
-    eval_stride: 5

@@ -1,44 +1,17 @@
-# Mean fixation map G of the training episodes (Table I's reference): nothing to train; `fit` skips its
-# steps (it only writes a checkpoint), `test` scores G.
-# Paper size: 16-frame clips, 448x448 full / 112x112 coarse and crop, full widths, batch 16, Adam 1e-4,
-# ReduceLROnPlateau(0.5, patience 5, min 1e-6) on val/kld (DR(eye)VE's schedule).
-# gazeattn fit --config configs/gaze/mean_map.yaml; then
-# gazeattn test --config configs/gaze/mean_map.yaml --ckpt_path <log dir>/checkpoints/last.ckpt -> table1_row.csv there
-seed_everything: 1
+# The mean fixation map G of the training set as the prediction for every frame (Table I's floor).
+# Nothing to train: one step, then `gazeattn test`.
 trainer:
-  max_steps: 100000
-  val_check_interval: 2000
-  check_val_every_n_epoch: null
-  num_sanity_val_steps: 0
-  log_every_n_steps: 100
+  max_steps: 1
+  val_check_interval: 1
   logger:
-    class_path: lightning.pytorch.loggers.TensorBoardLogger
     init_args:
-      save_dir: lightning_logs
-      name: gaze/mean_map
-  callbacks:
-    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args:
-        save_last: true
-    - class_path: gazeattn.callbacks.saliency_images.SaliencyImages
-      init_args:
-        num_images: 4
+      version: gaze/mean_map
 model:
-  class_path: gazeattn.tasks.saliency.SaliencyTask
+  class_path: SaliencyTask
   init_args:
     name: Mean fixation map
     lr: 1.0e-4
     model:
-      class_path: gazeattn.models.mean_map.MeanMap
+      class_path: MeanMap
       init_args:
         full_size: 448
-data:
-  class_path: gazeattn.data.gaze_datamodule.GazeDataModule
-  init_args:
-    cache: data/paper/gaze_cache
-    domains: rgb
-    clip_length: 16
-    crop_size: 112
-    batch_size: 16
-    num_workers: 4
-    eval_stride: 5

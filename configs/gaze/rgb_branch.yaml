@@ -1,35 +1,19 @@
 # DR(eye)VE saliency branch on RGB clips (COARSE + REFINE + crop stream), trained alone first.
-# Paper size: 16-frame clips, 448x448 full / 112x112 coarse and crop, full widths, batch 16, Adam 1e-4,
-# ReduceLROnPlateau(0.5, patience 5, min 1e-6) on val/kld (DR(eye)VE's schedule).
-# gazeattn fit --config configs/gaze/rgb_branch.yaml; then
-# gazeattn test --config configs/gaze/rgb_branch.yaml --ckpt_path <log dir>/checkpoints/last.ckpt -> table1_row.csv there
-seed_everything: 1
+# Paper values: 16-frame clips, 448x448 full / 112x112 coarse and crop, full widths, Adam 1e-4,
+# ReduceLROnPlateau(0.5, patience 5, min 1e-6) on val/kld (DR(eye)VE's schedule). Run it (README):
+# gazeattn fit --config configs/trainer/gaze.yaml --config configs/data/gaze.yaml --config configs/gaze/rgb_branch.yaml --config configs/paper/gaze.yaml
 trainer:
-  max_steps: 100000
-  val_check_interval: 2000
-  check_val_every_n_epoch: null
-  num_sanity_val_steps: 0
-  log_every_n_steps: 100
   logger:
-    class_path: lightning.pytorch.loggers.TensorBoardLogger
     init_args:
-      save_dir: lightning_logs
-      name: gaze/rgb_branch
-  callbacks:
-    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args:
-        save_last: true
-    - class_path: gazeattn.callbacks.saliency_images.SaliencyImages
-      init_args:
-        num_images: 4
+      version: gaze/rgb_branch   # the run's folder under lightning_logs/<size>/
 model:
-  class_path: gazeattn.tasks.saliency.SaliencyTask
+  class_path: SaliencyTask
   init_args:
     name: DR(eye)VE RGB branch
     lr: 1.0e-4
     plateau_patience: 5
     model:
-      class_path: gazeattn.models.dreyeve.SaliencyBranch
+      class_path: SaliencyBranch
       init_args:
         domain: rgb
         frames: 16
@@ -38,12 +22,5 @@ model:
         crop_size: 112
         width: 1.0
 data:
-  class_path: gazeattn.data.gaze_datamodule.GazeDataModule
   init_args:
-    cache: data/paper/gaze_cache
     domains: rgb
-    clip_length: 16
-    crop_size: 112
-    batch_size: 16
-    num_workers: 4
-    eval_stride: 5

@@ -1,45 +1,50 @@
 # gazeattn demo --config configs/paper/pipeline.yaml   (or: make demo DEMO_CONFIG=configs/paper/pipeline.yaml)
 # The paper-size pipeline: 16-frame clips, 112/448, full widths, agents at width 1, batch 120, test-set
-# evaluation every 10k steps, 3 seeds. Meant for GPUs and the real data: point the stages at it by
-# editing the configs they name (see README "Real data"), or drop the synth stage and keep your data in
-# data/paper/{recordings,corl2017}. Add e.g. `--trainer.devices 4 --trainer.strategy ddp` to a stage's args
-# for several GPUs.
+# evaluation every 10k steps, 3 seeds. Meant for GPUs and the real data: every stage reads and writes under
+# the roots below ({data}: recordings/, corl2017/{SeqTrain,SeqVal}/, gaze_cache/), so for your own data drop
+# the synth stage and put it in data/paper (or change `data`). Add e.g. `--trainer.devices 4
+# --trainer.strategy ddp` to a stage's args (or `overrides`) for several GPUs.
 logs: lightning_logs/paper
 report: reports/paper
 data: data/paper
 stages:
   - name: synth
-    run: synth --config configs/paper/synth.yaml
+    run: synth --config configs/paper/synth.yaml --out {data}
     done: ["{data}/recordings", "{data}/corl2017/SeqTrain", "{data}/corl2017/SeqVal"]
   - name: prepare
-    run: prepare --config configs/paper/prepare.yaml
+    run: prepare --config configs/paper/prepare.yaml --root {data} --cache {data}/gaze_cache
     done: ["{data}/gaze_cache/index.json", "{data}/gaze_cache/mean_map.h5"]
   - name: gaze_branches
-    fit: configs/gaze/{branch}_branch.yaml
+    fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, "configs/gaze/{branch}_branch.yaml", configs/paper/gaze.yaml]
     run_name: gaze/{branch}_branch
+    args: [--data.init_args.cache, "{data}/gaze_cache"]
     foreach: {branch: [rgb, flow]}
   - name: gaze_fusion
-    fit: configs/gaze/fusion.yaml
+    fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, configs/gaze/fusion.yaml, configs/paper/gaze.yaml]
     run_name: gaze/fusion
-    args: [--model.init_args.model.init_args.checkpoints.rgb, "{ckpt:gaze/rgb_branch}",
-           --model.init_args.model.init_args.checkpoints.flow, "{ckpt:gaze/flow_branch}"]
+    args: [--data.init_args.cache, "{data}/gaze_cache",
+           --model.init_args.model.init_args.checkpoints.rgb, "{logs}/gaze/rgb_branch",
+           --model.init_args.model.init_args.checkpoints.flow, "{logs}/gaze/flow_branch"]
   - name: gaze_intention
-    fit: configs/gaze/intention.yaml
+    fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, configs/gaze/intention.yaml, configs/paper/gaze.yaml]
     run_name: gaze/intention
-    args: [--model.init_args.model.init_args.checkpoints.rgb, "{ckpt:gaze/rgb_branch}",
-           --model.init_args.model.init_args.checkpoints.flow, "{ckpt:gaze/flow_branch}"]
+    args: [--data.init_args.cache, "{data}/gaze_cache",
+           --model.init_args.model.init_args.checkpoints.rgb, "{logs}/gaze/rgb_branch",
+           --model.init_args.model.init_args.checkpoints.flow, "{logs}/gaze/flow_branch"]
   - name: gaze_baselines
-    fit: configs/gaze/{model}.yaml
+    fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, "configs/gaze/{model}.yaml", configs/paper/gaze.yaml]
     run_name: gaze/{model}
+    args: [--data.init_args.cache, "{data}/gaze_cache"]
     foreach: {model: [mean_map, mlnet, rmdn, deepgaze]}
   - name: attention
-    run: predict --config configs/agents/attention.yaml --model.init_args.checkpoint {ckpt:gaze/intention}
+    run: >-
+      predict --config configs/predict/attention.yaml --config configs/paper/attention.yaml
+      --model.init_args.checkpoint {logs}/gaze/intention
+      --data.init_args.root {data}/corl2017 --data.init_args.cache {data}/gaze_cache
   - name: agents
-    fit: configs/agents/{agent}.yaml
+    fit: [configs/trainer/agent.yaml, configs/data/driving.yaml, "configs/agents/{agent}.yaml", configs/paper/agents.yaml]
     run_name: agents/{agent}/seed{seed}
-    args: [--seed_everything, "{seed}"]
+    args: [--seed_everything, "{seed}", --data.init_args.root, "{data}/corl2017"]
     foreach: {agent: [raw, hard, soft, baseline, dual], seed: [1, 2, 3]}
   - name: report
-    run: >-
-      report --config configs/demo/report.yaml --logs lightning_logs/paper --out reports/paper
-      --cil_root data/paper/corl2017
+    run: report --config configs/paper/report.yaml --logs {logs} --out {report} --cil_root {data}/corl2017

@@ -12,65 +12,24 @@ later run with another checkpoint or gaze cache is refused, rather than mixing o
 
 from __future__ import annotations
 
-import hashlib
-import json
 import warnings
 from pathlib import Path
 from typing import Literal
 
-import h5py
 import numpy as np
 from lightning.pytorch.callbacks import BasePredictionWriter
 
-from gazeattn.data.driving_datamodule import MAP_SHAPE, MEAN_MAP_FILE
-from gazeattn.errors import DataError
-from gazeattn.io import atomic_path
-
-SOURCE_FILE = "source.json"  # which checkpoint and mean map the sidecars of an attention root come from
-
-
-def write_sidecar(path: Path, maps: np.ndarray, source: Path, dtype: str) -> None:
-    """Write one sidecar atomically: `attention` (N, 88, 200) from max-scaled float maps in [0, 1]."""
-    data = np.rint(np.clip(maps, 0, 1) * 255).astype(np.uint8) if dtype == "uint8" else maps.astype(np.float16)
-    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
-        ds = f.create_dataset("attention", data=data, chunks=(1, *MAP_SHAPE))
-        ds.attrs["scale"] = "uint8: map / max * 255" if dtype == "uint8" else "float16: map / max"
-        f.attrs["source"] = source.name
-
-
-def write_mean_map(path: Path, mean_map: np.ndarray) -> None:
-    """Write G (88, 200) float32 as `mean_map` in `path`, atomically."""
-    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
-        f.create_dataset("mean_map", data=np.asarray(mean_map, np.float32))
-
-
-def file_sha256(path: str | Path) -> str:
-    """Hex sha256 of a file's bytes, read in 1 MiB blocks."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def check_source(root: Path, source: dict[str, str], write: bool) -> None:
-    """Refuse an attention root whose `source.json` names another checkpoint or mean map; write it if missing."""
-    path = root / SOURCE_FILE
-    if path.is_file():
-        try:
-            have = json.loads(path.read_text())
-        except (OSError, ValueError) as err:
-            raise DataError(path, f"not readable JSON ({err})") from None
-        for key in ("checkpoint_sha256", "mean_map_sha256"):
-            if key in source and have.get(key) != source[key]:
-                raise DataError(
-                    path,
-                    f"{key} is {str(have.get(key))[:12]}, this run's is {source[key][:12]}: the stored maps come "
-                    f"from another gaze model or cache; delete {root} (or give another attention_root) to redo them",
-                )
-    elif write:
-        with atomic_path(path) as tmp:
-            tmp.write_text(json.dumps(source, indent=1) + "\n")
+from gazeattn.data.driving_clips import DrivingClipsDataModule
+from gazeattn.data.sidecars import (
+    DTYPES,
+    MAP_SHAPE,
+    MEAN_MAP_FILE,
+    check_source,
+    source_record,
+    write_mean_map,
+    write_sidecar,
+)
+from gazeattn.runs import resolve_checkpoint
 
 
 class AttentionWriter(BasePredictionWriter):
@@ -78,7 +37,7 @@ class AttentionWriter(BasePredictionWriter):
 
     def __init__(self, dtype: Literal["uint8", "float16"] = "uint8") -> None:
         super().__init__(write_interval="batch")
-        if dtype not in ("uint8", "float16"):
+        if dtype not in DTYPES:
             raise ValueError(f"dtype: expected uint8 or float16, got {dtype!r}")
         self.dtype = dtype
         self._maps: dict[int, np.ndarray] = {}
@@ -87,18 +46,14 @@ class AttentionWriter(BasePredictionWriter):
 
     def on_predict_start(self, trainer, pl_module) -> None:
         dm = trainer.datamodule
-        if dm is None or not hasattr(dm, "dataset") or not hasattr(dm, "mean_map"):
+        if not isinstance(dm, DrivingClipsDataModule):
             raise ValueError("AttentionWriter: needs the DrivingClipsDataModule (data: its class_path)")
         self.dataset, self._maps, self._done, self.written = dm.dataset, {}, {}, []
-        g = np.ascontiguousarray(dm.mean_map, dtype=np.float32)
-        source = {"mean_map_sha256": hashlib.sha256(g.tobytes()).hexdigest()}
         checkpoint = getattr(pl_module.hparams, "checkpoint", None)
-        if checkpoint is not None:
-            source.update(checkpoint=str(checkpoint), checkpoint_sha256=file_sha256(checkpoint))
+        source = source_record(dm.mean_map(), resolve_checkpoint(checkpoint) if checkpoint is not None else None)
         check_source(Path(dm.attention_root), source, write=trainer.is_global_zero)
-        mean_path = Path(dm.attention_root) / MEAN_MAP_FILE
-        if trainer.is_global_zero and not mean_path.is_file():
-            write_mean_map(mean_path, dm.mean_map)
+        if trainer.is_global_zero and not (Path(dm.attention_root) / MEAN_MAP_FILE).is_file():
+            write_mean_map(dm.attention_root, dm.mean_map())
 
     def write_on_batch_end(self, trainer, pl_module, prediction, batch_indices, batch, batch_idx,
                            dataloader_idx=0) -> None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import h5py
@@ -11,12 +10,11 @@ import torch
 from lightning.pytorch import Callback, LightningModule, Trainer
 
 from gazeattn.io import atomic_path
-
-EXAMPLES_FILE = "test_examples.h5"
+from gazeattn.runs import EXAMPLES, trainer_run_dir
 
 
 class SaliencyTestExamples(Callback):
-    """Writes `<log_dir>/test_examples.h5`: `frames` (N, H, W, 3) uint8, `predicted` and `ground_truth` (N, H, W).
+    """Writes `<run>/test_examples.h5`: `frames` (N, H, W, 3) uint8, `predicted` and `ground_truth` (N, H, W).
 
     The examples are the first sample of every `every`-th test batch (driving frames first when
     `driving_first`), so they spread over the test episodes.
@@ -44,9 +42,9 @@ class SaliencyTestExamples(Callback):
                            batch["target"][i].detach().float().cpu().numpy()))
 
     def on_test_end(self, trainer: Trainer, pl_module: LightningModule) -> None:
-        log_dir = trainer.log_dir  # a collective under DDP (broadcast): every rank asks, or rank 0 hangs
-        if not trainer.is_global_zero or not self._kept or not log_dir:
+        run = trainer_run_dir(trainer)  # a collective under DDP (broadcast): every rank asks, or rank 0 hangs
+        if not trainer.is_global_zero or not self._kept or run is None:
             return
         frames, predicted, truth = (np.stack(x) for x in zip(*self._kept, strict=True))
-        with atomic_path(Path(log_dir) / EXAMPLES_FILE) as tmp, h5py.File(tmp, "w") as f:
+        with atomic_path(run / EXAMPLES) as tmp, h5py.File(tmp, "w") as f:
             f["frames"], f["predicted"], f["ground_truth"] = frames, predicted, truth

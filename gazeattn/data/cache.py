@@ -10,6 +10,7 @@ import json
 import os
 from pathlib import Path
 
+import cv2
 import h5py
 import numpy as np
 
@@ -17,7 +18,7 @@ from gazeattn.errors import DataError
 from gazeattn.flow import dequantise_flow
 
 __all__ = [
-    "VERSION", "INDEX", "MEAN_MAP", "SUMMARY", "episode_path", "create_episode", "read_index",
+    "VERSION", "INDEX", "MEAN_MAP", "SUMMARY", "resize_frame", "episode_path", "create_episode", "read_index",
     "read_mean_map", "write_mean_map", "EpisodeFile",
 ]  # fmt: skip
 
@@ -25,6 +26,13 @@ VERSION = 1
 INDEX = "index.json"
 MEAN_MAP = "mean_map.h5"
 SUMMARY = "summary.json"
+
+
+def resize_frame(img: np.ndarray, size: int) -> np.ndarray:
+    """A frame (H, W, C) resized to the cache's (size, size): area when shrinking, bilinear when growing."""
+    h, w = img.shape[:2]
+    interp = cv2.INTER_AREA if size <= min(h, w) else cv2.INTER_LINEAR
+    return cv2.resize(img, (size, size), interpolation=interp)
 
 
 def episode_path(cache: str | os.PathLike, name: str) -> Path:

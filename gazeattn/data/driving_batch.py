@@ -19,64 +19,22 @@ Both give the same values, bit for bit (tests/test_driving_datamodule.py; benchm
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from typing import Literal, get_args
 
 import numpy as np
 import torch
 from torch import Tensor
-from torch.utils.data import get_worker_info
 
 from gazeattn import masks
+from gazeattn.data.shared_memory import FloatBatch, shared_tensors
 
 Input = Literal["raw", "hard", "soft", "baseline", "dual"]
 INPUTS = get_args(Input)
+ATTENTION_INPUTS = ("hard", "soft", "dual")  # the inputs masked with the predicted attention maps
 SCALE = np.float32(1.0 / 255.0)  # uint8 frames to [0, 1]
 IMAGE_KEYS = ("image",)  # (B, H, W, 3) uint8 arrays, delivered as (B, 3, H, W) channels-last views
 CHUNK = 2  # frames converted and masked together in the loader: with their temporaries they stay in the L2 cache
-ALIGN = 64  # byte alignment of each array in a batch's shared memory
-
-
-def _memfd_storage(nbytes: int) -> tuple[torch.UntypedStorage, int] | None:
-    """(storage, fd): a shared-memory file of nbytes (> 0) as a torch storage that crosses to other processes by
-    its file descriptor, and that descriptor, to pwrite into (owned by the storage); None without memfd."""
-    if not (hasattr(os, "memfd_create") and hasattr(torch.UntypedStorage, "_new_shared_fd_cpu")):
-        return None
-    fd = os.memfd_create("gazeattn-batch", os.MFD_CLOEXEC)
-    try:
-        os.ftruncate(fd, nbytes)
-        storage = torch.UntypedStorage._new_shared_fd_cpu(fd, nbytes)  # maps a dup of fd, kept with it
-    finally:
-        os.close(fd)
-    return storage, storage._share_fd_cpu_()[0]
-
-
-def shared_tensors(arrays: dict[str, np.ndarray]) -> dict[str, Tensor]:
-    """The arrays as tensors. In a DataLoader worker all of them go into one memfd (one pwrite each) that the
-    training process maps without a copy, as views of one storage: one file descriptor crosses per batch
-    (torch's pickler sends a shared storage once), not one per key, and torch's own shared memory (what
-    default_collate uses) would be zero-filled and faulted in page by page before being written. Outside
-    workers plain tensors of the arrays (without memfd, torch's shared memory)."""
-    arrays = {key: np.ascontiguousarray(a) for key, a in arrays.items()}
-    if get_worker_info() is None:
-        return {key: torch.from_numpy(a) for key, a in arrays.items()}
-    offsets, nbytes = {}, 0
-    for key, a in arrays.items():
-        offsets[key] = nbytes
-        nbytes += -(-a.nbytes // ALIGN) * ALIGN
-    shared = _memfd_storage(max(nbytes, 1))
-    if shared is None:
-        return {key: torch.from_numpy(a).clone().share_memory_() for key, a in arrays.items()}
-    storage, fd = shared
-    out = {}
-    for key, a in arrays.items():  # views of the one storage, never touched in this process
-        if a.nbytes and os.pwrite(fd, a, offsets[key]) != a.nbytes:
-            raise OSError(f"short write of batch array {key!r} {a.shape} to shared memory")
-        view, itemsize = torch.empty(0, dtype=torch.from_numpy(a[:0]).dtype), a.dtype.itemsize
-        strides = [st // itemsize for st in a.strides]
-        out[key] = view.set_(storage, offsets[key] // itemsize, a.shape, strides) if a.nbytes else view.view(a.shape)
-    return out
 
 
 class SampleBatch(Sequence):
@@ -113,72 +71,48 @@ def frames_to_float(image: Tensor) -> Tensor:
     return image.to(torch.float32).mul_(float(SCALE))
 
 
+def check_input(input: str, attention: object = True, mean_map: object = True) -> None:
+    """ValueError unless `input` is one of INPUTS and has what it masks with (attention maps, the mean map G)."""
+    if input not in INPUTS:
+        raise ValueError(f"input: expected raw, hard, soft, baseline or dual, got {input!r}")
+    if input in ATTENTION_INPUTS and attention is None:
+        raise ValueError(f"input: {input!r} needs the batch's attention maps")
+    if input == "baseline" and mean_map is None:
+        raise ValueError("input: 'baseline' needs the mean fixation map")
+
+
+def mask_frames(input: Input, frames, attention, lam: float, mean_map, out):
+    """The masked frames an input sees, written into `out` (the frames themselves for in place): hard (dual's
+    second stack too), soft with `lam`, baseline with the mean map G; raw frames are copied. Float frames in
+    [0, 1], NumPy (B, H, W, C) or torch (B, C, H, W) with (B, H, W) maps, by `gazeattn.masks`."""
+    if input == "baseline":
+        return masks.baseline(frames, mean_map, out=out)
+    if input == "soft":
+        return masks.soft(frames, attention, lam, out=out)
+    if input in ("hard", "dual"):
+        return masks.hard(frames, attention, out=out)
+    out[...] = frames
+    return out
+
+
 def to_model_batch(batch: dict[str, Tensor], input: Input = "raw", lam: float = 0.5,
                    mean_map: Tensor | None = None) -> dict[str, Tensor]:
     """The agents' batch (docs/design.md) of a loader batch, on the batch's device: `image` float in [0, 1],
     masked as `input` says (hard, soft with `lam`, baseline with the mean map G (H, W)); `dual` adds the hard
     mask as `image_masked` and keeps `image` raw. `attention` is used up. The values are those of
     `gazeattn.masks` on the float frames, bit for bit."""
-    if input not in INPUTS:
-        raise ValueError(f"input: expected raw, hard, soft, baseline or dual, got {input!r}")
     batch = dict(batch)
     attention = batch.pop("attention", None)
-    if input in ("hard", "soft", "dual") and attention is None:
-        raise ValueError(f"input: {input!r} needs the batch's attention maps")
-    if input == "baseline" and mean_map is None:
-        raise ValueError("input: 'baseline' needs the mean fixation map")
+    check_input(input, attention, mean_map)
     frames = frames_to_float(batch["image"])
-    if input == "raw":
-        batch["image"] = frames
-    elif input == "baseline":
-        batch["image"] = masks.baseline(frames, mean_map.to(frames.device), out=frames)
-    elif input == "soft":
-        batch["image"] = masks.soft(frames, attention, lam, out=frames)
-    elif input == "hard":
-        batch["image"] = masks.hard(frames, attention, out=frames)
-    else:  # dual
-        batch["image"], batch["image_masked"] = frames, masks.hard(frames, attention, out=torch.empty_like(frames))
+    if mean_map is not None:
+        mean_map = mean_map.to(frames.device)
+    if input == "dual":
+        batch["image"], batch["image_masked"] = frames, mask_frames(input, frames, attention, lam, mean_map,
+                                                                     torch.empty_like(frames))
+    else:
+        batch["image"] = frames if input == "raw" else mask_frames(input, frames, attention, lam, mean_map, frames)
     return batch
-
-
-class FloatBatch:
-    """A float32 batch array (B, ...) filled a few rows at a time: compute rows [a, b) into `rows(a, b)`,
-    then `done(a, b)`; `tensor()` is the batch.
-
-    In a DataLoader worker the rows are computed in a small buffer and written with pwrite into a memfd (as
-    `shared_tensor`), which the training process maps without another copy. Outside workers (or without
-    memfd) rows are computed in place.
-    """
-
-    def __init__(self, shape: tuple[int, ...]) -> None:
-        self._fd = None
-        self._row_bytes = int(np.prod(shape[1:])) * 4
-        nbytes = self._row_bytes * shape[0]
-        shared = _memfd_storage(nbytes) if get_worker_info() is not None and nbytes > 0 else None
-        if shared is not None:
-            storage, self._fd = shared
-            self._tensor = torch.empty(0, dtype=torch.float32).set_(storage).view(shape)  # never touched here
-            self._buffer = np.empty((CHUNK, *shape[1:]), np.float32)
-        else:  # outside workers (or without memfd: torch's shared memory, as pickling would move it there)
-            self._tensor = torch.empty(shape, dtype=torch.float32)
-            if get_worker_info() is not None:
-                self._tensor.share_memory_()
-            self._array = self._tensor.numpy()
-
-    def rows(self, a: int, b: int) -> np.ndarray:
-        """Where to compute rows [a, b) (at most CHUNK rows)."""
-        return self._array[a:b] if self._fd is None else self._buffer[: b - a]
-
-    def done(self, a: int, b: int) -> None:
-        """Rows [a, b) are computed."""
-        if self._fd is not None:
-            rows = self._buffer[: b - a]
-            if os.pwrite(self._fd, rows, a * self._row_bytes) != rows.nbytes:
-                raise OSError(f"short write of batch rows {a}..{b} to shared memory")
-
-    def tensor(self) -> torch.Tensor:
-        """The batch, (B, ...) float32."""
-        return self._tensor
 
 
 class ModelBatchCollate:
@@ -187,30 +121,22 @@ class ModelBatchCollate:
     `image_masked`, while they are still in the cache), with NumPy into `FloatBatch`es."""
 
     def __init__(self, input: Input = "raw", lam: float = 0.5, mean_map: np.ndarray | None = None) -> None:
-        if input not in INPUTS:
-            raise ValueError(f"input: expected raw, hard, soft, baseline or dual, got {input!r}")
-        if input == "baseline" and mean_map is None:
-            raise ValueError("input: 'baseline' needs the mean fixation map")
+        check_input(input, mean_map=mean_map)
         self.input, self.lam, self.mean_map = input, lam, mean_map
 
     def __call__(self, samples: Sequence[dict[str, np.ndarray]]) -> dict[str, Tensor]:
         arrays = SampleBatch.stack(samples).arrays
         images, attention = arrays["image"], arrays.get("attention")
-        if self.input in ("hard", "soft", "dual") and attention is None:
-            raise ValueError(f"input: {self.input!r} needs the samples' attention maps")
+        check_input(self.input, attention, self.mean_map)
         rest = collate(SampleBatch({k: v for k, v in arrays.items() if k not in ("image", "attention")}))
-        raw = FloatBatch(images.shape)
-        masked = FloatBatch(images.shape) if self.input == "dual" else raw
+        raw = FloatBatch(images.shape, CHUNK)
+        masked = FloatBatch(images.shape, CHUNK) if self.input == "dual" else raw
         for a, b in [(start, min(start + CHUNK, len(images))) for start in range(0, len(images), CHUNK)]:
             frames = raw.rows(a, b)
             np.multiply(images[a:b], SCALE, out=frames, dtype=np.float32)
-            out = masked.rows(a, b)
-            if self.input == "baseline":
-                masks.baseline(frames, self.mean_map, out=out)
-            elif self.input == "soft":
-                masks.soft(frames, attention[a:b], self.lam, out=out)
-            elif self.input != "raw":
-                masks.hard(frames, attention[a:b], out=out)
+            if self.input != "raw":
+                rows = attention[a:b] if attention is not None else None
+                mask_frames(self.input, frames, rows, self.lam, self.mean_map, masked.rows(a, b))
             raw.done(a, b)
             if masked is not raw:
                 masked.done(a, b)

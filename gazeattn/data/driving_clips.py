@@ -16,8 +16,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
-import h5py
 import numpy as np
 import torch
 from lightning.pytorch import LightningDataModule
@@ -25,8 +23,9 @@ from torch.utils.data import DataLoader, Dataset, DistributedSampler, default_co
 
 from gazeattn.data import cache as gaze_cache
 from gazeattn.data.cil_hdf5 import CILFrames, CILIndex, index_split
-from gazeattn.data.driving_datamodule import MAP_SHAPE, sidecar_path
+from gazeattn.data.sidecars import mean_map_from_cache, sidecar_complete, sidecar_path
 from gazeattn.flow import dequantise_flow, farneback, quantise_flow, resize_flow
+from gazeattn.workers import loader_workers
 
 
 @dataclass(frozen=True)
@@ -36,22 +35,6 @@ class Sidecar:
     path: Path
     source: Path
     rows: int
-
-
-def sidecar_complete(path: Path, rows: int) -> bool:
-    """True when `path` is a readable sidecar whose `attention` holds (rows, 88, 200) maps."""
-    if not path.is_file():
-        return False
-    try:
-        with h5py.File(path, "r") as f:
-            return "attention" in f and f["attention"].shape == (rows, *MAP_SHAPE)
-    except OSError:
-        return False
-
-
-def _square(img: np.ndarray, size: int) -> np.ndarray:
-    h, w = img.shape[:2]  # the cache's resize: area when shrinking, bilinear when growing
-    return cv2.resize(img, (size, size), interpolation=cv2.INTER_AREA if size <= min(h, w) else cv2.INTER_LINEAR)
 
 
 class DrivingClips(Dataset):
@@ -100,8 +83,8 @@ class DrivingClips(Dataset):
         """Full and coarse frame (uint8) of global row i of split s (memoised: clips overlap)."""
 
         def make() -> dict[str, np.ndarray]:
-            full = _square(self.readers[s].hires(i), self.full)
-            return {"rgb_full": full, "rgb_coarse": _square(full, self.coarse)}
+            full = gaze_cache.resize_frame(self.readers[s].hires(i), self.full)
+            return {"rgb_full": full, "rgb_coarse": gaze_cache.resize_frame(full, self.coarse)}
 
         return self._memoised(("rgb", s, i), make)
 
@@ -202,7 +185,7 @@ class DrivingClipsDataModule(LightningDataModule):
         self.root = Path(root)
         self.attention_root = Path(attention_root) if attention_root else self.root / "attention"
         self.dataset: DrivingClips | None = None
-        self.mean_map: np.ndarray | None = None
+        self._mean_map: np.ndarray | None = None
 
     def setup(self, stage: str) -> None:
         """Index the splits, list the sidecars still to write, read the gaze cache's settings and mean map."""
@@ -210,9 +193,7 @@ class DrivingClipsDataModule(LightningDataModule):
             return
         hp = self.hparams
         settings = gaze_cache.read_index(hp.cache)
-        g = gaze_cache.read_mean_map(hp.cache).astype(np.float32)
-        g = cv2.resize(g, MAP_SHAPE[::-1], interpolation=cv2.INTER_AREA)
-        self.mean_map = g / g.sum() if g.sum() > 0 else g
+        self._mean_map = mean_map_from_cache(gaze_cache.read_mean_map(hp.cache))
         todo = []
         for split in hp.splits or ["SeqTrain", "SeqVal"]:
             index = index_split(self.root / split)
@@ -228,11 +209,17 @@ class DrivingClipsDataModule(LightningDataModule):
             float(settings["flow_scale"]), dict(settings["farneback"]),
             float(settings.get("flow_quant", 64.0)), hp.domains or ["rgb", "flow"])
 
+    def mean_map(self) -> np.ndarray:
+        """G at the maps' size (88, 200), sum 1: the baseline mask's map, stored beside the sidecars (after setup)."""
+        if self._mean_map is None:
+            raise RuntimeError("DrivingClipsDataModule.mean_map: call setup('predict') first")
+        return self._mean_map
+
     def predict_dataloader(self) -> DataLoader:
         world = self.trainer.world_size if self.trainer is not None else 1
         rank = self.trainer.global_rank if self.trainer is not None else 0
         batches = ClipBatches(self.dataset, self.hparams.batch_size)
         sampler = SidecarSampler(batches, num_replicas=world, rank=rank)
-        workers = self.hparams.num_workers if len(sampler) else 0
+        workers = loader_workers(self.hparams.num_workers) if len(sampler) else 0
         return DataLoader(batches, batch_size=None, sampler=sampler, num_workers=workers)
 

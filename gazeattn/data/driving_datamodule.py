@@ -11,7 +11,6 @@ accelerator, loader on a CPU: `gazeattn.data.driving_batch` says why). Batches f
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Literal
@@ -21,68 +20,22 @@ import torch
 from lightning.pytorch import LightningDataModule
 from torch.utils.data import DataLoader, Dataset
 
-from gazeattn.data.cil_hdf5 import CILFrames, CILIndex, H5Handles, index_split, open_h5
-from gazeattn.data.driving_batch import INPUTS, Input, ModelBatchCollate, SampleBatch, collate, to_model_batch
+from gazeattn.data.cil_hdf5 import CILFrames, CILIndex, index_split
+from gazeattn.data.driving_batch import (
+    ATTENTION_INPUTS,
+    Input,
+    ModelBatchCollate,
+    SampleBatch,
+    check_input,
+    collate,
+    to_model_batch,
+)
 from gazeattn.data.photometric import Photometric
 from gazeattn.data.resumable import ResumableTraining, run_seed
-from gazeattn.errors import DataError
+from gazeattn.data.sidecars import AttentionMaps, read_mean_map
+from gazeattn.workers import loader_workers
 
 ConvertOn = Literal["auto", "device", "loader"]
-MAP_SHAPE = (88, 200)
-MEAN_MAP_FILE = "mean_map.h5"
-
-
-def sidecar_path(attention_root: str | os.PathLike, split: str, source: Path) -> Path:
-    """The attention sidecar of a source file: `<attention_root>/<split>/<source name>`."""
-    return Path(attention_root) / split / source.name
-
-
-def read_mean_map(attention_root: str | os.PathLike) -> np.ndarray:
-    """The baseline map G (88, 200) float32 stored beside the sidecars (`mean_map.h5`, dataset `mean_map`)."""
-    path = Path(attention_root) / MEAN_MAP_FILE
-    if not path.is_file():
-        raise DataError(path, "mean fixation map missing (written by `gazeattn predict` with the attention writer)")
-    with open_h5(path) as f:
-        if "mean_map" not in f or f["mean_map"].shape != MAP_SHAPE:
-            got = f["mean_map"].shape if "mean_map" in f else "no 'mean_map' dataset"
-            raise DataError(path, f"'mean_map' must be float (88, 200), got {got}")
-        return np.asarray(f["mean_map"][()], dtype=np.float32)
-
-
-class AttentionMaps:
-    """Lazy reads of the attention sidecars of an index: `get(i)` -> (88, 200) uint8 or float16."""
-
-    def __init__(self, index: CILIndex, attention_root: str | os.PathLike, split: str) -> None:
-        self.index = index
-        self.paths = [sidecar_path(attention_root, split, p) for p in index.files]
-        missing = [p for p in self.paths if not p.is_file()]
-        if missing:
-            raise DataError(
-                missing[0], f"attention maps missing for {len(missing)} of {len(self.paths)} files "
-                "(run `gazeattn predict --config configs/agents/attention.yaml`)"
-            )
-        dtypes = []
-        for path, rows in zip(self.paths, index.rows, strict=True):
-            with open_h5(path) as f:
-                shape = f["attention"].shape if "attention" in f else None
-                dtypes.append(f["attention"].dtype if shape else None)
-            if shape != (rows, *MAP_SHAPE):
-                raise DataError(path, f"'attention' must be ({rows}, 88, 200), got {shape or 'no such dataset'}")
-        self.dtype = np.result_type(*dtypes)  # of a batch: holds every file's values exactly
-        self.handles = H5Handles()
-
-    def get(self, i: int) -> np.ndarray:
-        """Attention map of index row i, (88, 200)."""
-        path = self.paths[self.index.file[i]]
-        try:
-            return self.handles.dataset(path, "attention")[int(self.index.row[i])]
-        except OSError as err:
-            raise DataError(path, f"'attention' row {int(self.index.row[i])} unreadable ({err})") from None
-
-    def batch(self, indices: np.ndarray) -> np.ndarray:
-        """Attention maps of index rows `indices`, (B, 88, 200) in that order (the values of `get(i)`)."""
-        out = np.empty((len(indices), *MAP_SHAPE), self.dtype)
-        return self.handles.read_rows(self.paths, "attention", self.index.file[indices], self.index.row[indices], out)
 
 
 class DrivingDataset(Dataset):
@@ -94,7 +47,7 @@ class DrivingDataset(Dataset):
 
     def __init__(self, index: CILIndex, input: Input = "raw", attention: AttentionMaps | None = None,
                  augment: Photometric | None = None) -> None:
-        if input in ("hard", "soft", "dual") and attention is None:
+        if input in ATTENTION_INPUTS and attention is None:
             raise ValueError(f"input: {input!r} needs attention maps")
         self.index, self.input = index, input
         self.frames, self.attention, self.augment = CILFrames(index), attention, augment
@@ -110,7 +63,7 @@ class DrivingDataset(Dataset):
             rgb = self.augment(rgb, k)
         sample = {"image": rgb, "speed": self.index.speed[i : i + 1], "command": self.index.command[i],
                   "target": self.index.target[i]}
-        if self.input in ("hard", "soft", "dual"):
+        if self.input in ATTENTION_INPUTS:
             sample["attention"] = self.attention.get(i)
         return sample
 
@@ -124,7 +77,7 @@ class DrivingDataset(Dataset):
                 images[j] = self.augment(image, k)
         arrays = {"image": images, "speed": self.index.speed[items].reshape(-1, 1), "command": self.index.command[items],
                   "target": self.index.target[items]}
-        if self.input in ("hard", "soft", "dual"):
+        if self.input in ATTENTION_INPUTS:
             arrays["attention"] = self.attention.batch(items)
         return SampleBatch(arrays)
 
@@ -155,8 +108,7 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
         """root: the folder holding the splits; attention_root: the sidecars (default `<root>/attention`);
         convert_on: where frames are converted to float and masked (device, loader, or auto: by the device)."""
         super().__init__()
-        if input not in INPUTS:
-            raise ValueError(f"input: expected raw, hard, soft, baseline or dual, got {input!r}")
+        check_input(input)
         if convert_on not in ("auto", "device", "loader"):
             raise ValueError(f"convert_on: expected auto, device or loader, got {convert_on!r}")
         if not 0.0 <= lam <= 1.0:
@@ -168,23 +120,25 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
         self.attention_root = Path(attention_root) if attention_root else self.root / "attention"
         self.datasets: dict[str, DrivingDataset] = {}
         self._mean_map: np.ndarray | None = None  # G, read once
-        self._mean_map_on: dict[str, torch.Tensor] = {}  # G on each device batches went to
+        self._mean_map_tensors: dict[str, torch.Tensor] = {}  # G on each device batches went to
 
-    def mean_map(self, device: torch.device | None = None) -> np.ndarray | torch.Tensor:
-        """The baseline map G (88, 200) float32, read once: NumPy, or a tensor on `device`."""
+    def mean_map(self) -> np.ndarray:
+        """The baseline map G (88, 200) float32 stored beside the sidecars, read once."""
         if self._mean_map is None:
             self._mean_map = read_mean_map(self.attention_root)
-        if device is None:
-            return self._mean_map
-        if str(device) not in self._mean_map_on:
-            self._mean_map_on[str(device)] = torch.from_numpy(self._mean_map).to(device)
-        return self._mean_map_on[str(device)]
+        return self._mean_map
+
+    def _mean_map_on(self, device: torch.device) -> torch.Tensor:
+        """G as a tensor on `device`, moved there once."""
+        if str(device) not in self._mean_map_tensors:
+            self._mean_map_tensors[str(device)] = torch.from_numpy(self.mean_map()).to(device)
+        return self._mean_map_tensors[str(device)]
 
     def dataset(self, split: str, train: bool = False) -> DrivingDataset:
         """The dataset of one split folder with this module's input, masks and (for training) augmentation."""
         hp = self.hparams
         index = index_split(self.root / split, speed_factor=hp.speed_factor)
-        attention = AttentionMaps(index, self.attention_root, split) if hp.input in ("hard", "soft", "dual") else None
+        attention = AttentionMaps(index, self.attention_root, split) if hp.input in ATTENTION_INPUTS else None
         if hp.input == "baseline":
             self.mean_map()  # read (and checked) at setup, before any batch
         augment = Photometric(seed=run_seed()) if train and hp.augment else None
@@ -212,8 +166,9 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
         sampler = self.train_sampler(len(dataset), hp.batch_size, keys=True) if shuffle else None  # resumable order
         mean_map = self.mean_map() if hp.input == "baseline" else None
         collate_fn = ModelBatchCollate(hp.input, hp.lam, mean_map) if self.converts_in_loader() else dataset.collate
-        return DataLoader(dataset, batch_size=hp.batch_size, sampler=sampler, num_workers=hp.num_workers,
-                          persistent_workers=hp.num_workers > 0, collate_fn=collate_fn)
+        workers = loader_workers(hp.num_workers)
+        return DataLoader(dataset, batch_size=hp.batch_size, sampler=sampler, num_workers=workers,
+                          persistent_workers=workers > 0, collate_fn=collate_fn)
 
     def on_after_batch_transfer(self, batch: dict[str, torch.Tensor], dataloader_idx: int) -> dict[str, torch.Tensor]:
         """The agents' batch, on the device: frames to float in [0, 1], masked as `input` says (batches the
@@ -221,7 +176,7 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
         if batch["image"].dtype != torch.uint8:
             return batch
         hp = self.hparams
-        mean_map = self.mean_map(batch["image"].device) if hp.input == "baseline" else None
+        mean_map = self._mean_map_on(batch["image"].device) if hp.input == "baseline" else None
         return to_model_batch(batch, hp.input, hp.lam, mean_map)
 
     def train_dataloader(self) -> DataLoader:

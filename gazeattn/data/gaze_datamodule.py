@@ -17,6 +17,7 @@ from gazeattn.data.resumable import ResumableTraining, run_seed
 from gazeattn.errors import DataError, GazeattnError
 from gazeattn.fixations import fixation_points
 from gazeattn.vocab import COMMAND_INDEX
+from gazeattn.workers import loader_workers
 
 __all__ = ["GazeClips", "GazeDataModule", "select_episodes"]
 
@@ -194,9 +195,9 @@ class GazeDataModule(ResumableTraining, LightningDataModule):
         """Flow tensors are pixels / flow_scale."""
         return float(self.index["flow_scale"])
 
-    def mean_map(self) -> torch.Tensor:
+    def mean_map(self) -> np.ndarray:
         """The baseline map G (Hf, Wf), sum 1: mean fixation map of the cache's training episodes."""
-        return torch.from_numpy(read_mean_map(self.cache))
+        return read_mean_map(self.cache)
 
     def episodes(self, split: str) -> list[str]:
         """Episode names of 'train', 'val' or 'test'."""
@@ -226,7 +227,7 @@ class GazeDataModule(ResumableTraining, LightningDataModule):
                 raise GazeattnError(f"{self.cache}: no training clips (episodes {self.episodes('train')})")
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
-        workers, dataset, batch = self.hparams.num_workers, self._dataset(split), self.hparams.batch_size
+        workers, dataset, batch = loader_workers(self.hparams.num_workers), self._dataset(split), self.hparams.batch_size
         return DataLoader(
             dataset,
             batch_size=batch,

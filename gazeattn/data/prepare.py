@@ -27,6 +27,7 @@ from gazeattn.errors import DataError, GazeattnError
 from gazeattn.flow import FLOW_QUANT, episode_flow, farneback_params, quantise_flow, resize_flow
 from gazeattn.io import atomic_path
 from gazeattn.vocab import COMMANDS
+from gazeattn.workers import available_cores
 
 __all__ = ["prepare", "assign_splits", "summarise"]
 
@@ -71,12 +72,6 @@ def _settings(
     }
 
 
-def _resize(img: np.ndarray, size: int) -> np.ndarray:
-    h, w = img.shape[:2]
-    interp = cv2.INTER_AREA if size <= min(h, w) else cv2.INTER_LINEAR
-    return cv2.resize(img, (size, size), interpolation=interp)
-
-
 def _gaze_chunks(ep: Episode, full: int, sigma: float, window: int):
     """Yield (maps (n, F, F) sum 1 or 0, empty (n,), uv (n, 2w+1, 2) at full size, valid (n, 2w+1)) by chunks."""
     g, n = ep.gaze, ep.num_frames
@@ -106,7 +101,7 @@ def _map_chunks(ep: Episode, full: int, window: int):
     maps, empties, uvs, valids = [], [], [], []
     k = 2 * window + 1
     for m in ep.maps():
-        m = np.clip(_resize(np.asarray(m, np.float32), full), 0.0, None).astype(np.float64)
+        m = np.clip(layout.resize_frame(np.asarray(m, np.float32), full), 0.0, None).astype(np.float64)
         s = m.sum()
         uv, valid = np.zeros((k, 2), np.float32), np.zeros(k, bool)
         if s > 0:
@@ -131,13 +126,13 @@ def _write_episode(ep: Episode, path: Path, settings: dict, progress) -> None:
         layout.create_episode(h5, n, (full, full), (coarse, coarse), window, settings["compression"])
         for name in ("flow_full", "flow_coarse"):
             h5[name].attrs["quant"] = FLOW_QUANT
-        frames, for_flow = itertools.tee(_resize(f, full) for f in ep.frames())
+        frames, for_flow = itertools.tee(layout.resize_frame(f, full) for f in ep.frames())
         count = 0
         for t, (frame, flow) in enumerate(
             zip(frames, episode_flow(for_flow, **settings["farneback"]), strict=True)
         ):
             h5["rgb_full"][t] = frame
-            h5["rgb_coarse"][t] = _resize(frame, coarse)
+            h5["rgb_coarse"][t] = layout.resize_frame(frame, coarse)
             h5["flow_full"][t] = quantise_flow(flow)
             h5["flow_coarse"][t] = quantise_flow(resize_flow(flow, coarse, coarse))
             count += 1
@@ -439,7 +434,7 @@ def prepare(
     if skipped:
         print(f"prepare: {skipped} episode(s) already in {cache_dir}, skipped")
     jobs = [(reader, str(root), options, n, str(layout.episode_path(cache_dir, n)), settings) for n in todo]
-    _run(jobs, min(workers, max(1, len(jobs))), sum(frames_of[n] for n in todo))
+    _run(jobs, min(workers, available_cores(), max(1, len(jobs))), sum(frames_of[n] for n in todo))
 
     missing = [n for n in names if not layout.episode_path(cache_dir, n).is_file()]
     if missing:

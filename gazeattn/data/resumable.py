@@ -21,7 +21,7 @@ from torch.utils.data import Sampler
 SEED_ENV = "PL_GLOBAL_SEED"  # set by seed_everything (LightningCLI's `seed_everything`)
 
 
-def run_seed(default: int = 0) -> int:
+def run_seed(default: int | None = 0) -> int | None:
     """The run's seed (PL_GLOBAL_SEED, as seed_everything sets it), else `default`."""
     seed = os.environ.get(SEED_ENV)
     return int(seed) if seed is not None else default

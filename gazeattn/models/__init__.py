@@ -1,1 +1,12 @@
-"""Plain nn.Modules."""
+"""Plain nn.Modules: the gaze models and the driving agents; configs can name them by their short names."""
+
+from gazeattn.models.cil import CIL, DualBranchCIL
+from gazeattn.models.deepgaze import DeepGaze
+from gazeattn.models.dreyeve import IntentionBranched, MultiBranch, SaliencyBranch
+from gazeattn.models.gaze_model import GazeModel
+from gazeattn.models.mean_map import MeanMap
+from gazeattn.models.mlnet import MLNet
+from gazeattn.models.rmdn import RMDN
+
+__all__ = ["CIL", "RMDN", "DeepGaze", "DualBranchCIL", "GazeModel", "IntentionBranched", "MLNet", "MeanMap",
+           "MultiBranch", "SaliencyBranch"]

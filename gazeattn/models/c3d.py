@@ -6,10 +6,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-
-def scaled(channels: int, width: float) -> int:
-    """Channel count `channels` scaled by the width multiplier (at least 1)."""
-    return max(1, round(channels * width))
+from gazeattn.models.width import scaled
 
 
 def saliency_head(in_channels: int, kernel_size: int = 3) -> nn.Sequential:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
+from gazeattn.models.width import scaled
 from gazeattn.vocab import COMMANDS
 
 CONV_CHANNELS = (32, 32, 64, 64, 128, 128, 256, 256)
@@ -25,10 +26,6 @@ CONV_KERNELS = (5, 3, 3, 3, 3, 3, 3, 3)
 CONV_STRIDES = (2, 1, 2, 1, 2, 1, 1, 1)
 IMAGE_SIZE = (88, 200)
 OUTPUTS = 4  # steer, throttle, brake, speed
-
-
-def _scaled(n: int, width: float) -> int:
-    return max(1, int(round(n * width)))
 
 
 def _fc(n_in: int, n_out: int, dropout: float) -> nn.Sequential:
@@ -42,7 +39,7 @@ class ConvStack(nn.Sequential):
         layers: list[nn.Module] = []
         c_in = 3
         for c, k, s in zip(CONV_CHANNELS, CONV_KERNELS, CONV_STRIDES, strict=True):
-            c_out = _scaled(c, width)
+            c_out = scaled(c, width)
             layers += [nn.Conv2d(c_in, c_out, k, stride=s), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True)]
             c_in = c_out
         super().__init__(*layers, nn.Flatten())
@@ -56,7 +53,7 @@ class BranchedControl(nn.Module):
 
     def __init__(self, image_features: int, width: float = 1.0, dropout: float = 1.0) -> None:
         super().__init__()
-        speed, joint, head = _scaled(128, width), _scaled(512, width), _scaled(256, width)
+        speed, joint, head = scaled(128, width), scaled(512, width), scaled(256, width)
         p = 0.5 * dropout
         self.speed = nn.Sequential(_fc(1, speed, p), _fc(speed, speed, p))
         self.joint = _fc(image_features + speed, joint, p)
@@ -96,7 +93,7 @@ class CIL(nn.Module):
         super().__init__()
         _check(width, dropout)
         self.convs = ConvStack(width)
-        fc = _scaled(512, width)
+        fc = scaled(512, width)
         p = 0.3 * dropout
         self.image_fc = nn.Sequential(_fc(self.convs.out_features, fc, p), _fc(fc, fc, p))
         self.control = BranchedControl(fc, width, dropout)
@@ -116,7 +113,7 @@ class DualBranchCIL(nn.Module):
         _check(width, dropout)
         self.convs_raw = ConvStack(width)
         self.convs_masked = ConvStack(width)
-        fc = _scaled(512, width)
+        fc = scaled(512, width)
         n_in = self.convs_raw.out_features + self.convs_masked.out_features
         p = 0.3 * dropout
         self.image_fc = nn.Sequential(_fc(n_in, fc, p), _fc(fc, fc, p))

@@ -9,8 +9,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from gazeattn.models.c3d import scaled
+from gazeattn.metrics.functional import EPS
+from gazeattn.models.gaze_model import GazeModel
 from gazeattn.models.mean_map import check_mean_map
+from gazeattn.models.width import scaled
 
 
 def gaussian_blur(x: torch.Tensor, sigma: float) -> torch.Tensor:
@@ -23,7 +25,7 @@ def gaussian_blur(x: torch.Tensor, sigma: float) -> torch.Tensor:
     return F.conv2d(F.pad(x, (0, 0, radius, radius), mode="replicate"), k.view(1, 1, -1, 1))
 
 
-class DeepGaze(nn.Module):
+class DeepGaze(GazeModel):
     """DeepGaze II-style readout on `rgb_last` (B, 3, Hf, Wf) -> {"full": (B, Hf, Wf) sum 1, "log_density"}.
 
     VGG-19 conv1-conv5 trained from scratch (no pretrained weights can be fetched here); the readout
@@ -82,8 +84,8 @@ class DeepGaze(nn.Module):
         log_density = F.log_softmax(logits, dim=1).view(-1, self.full_size, self.full_size)
         return {"full": log_density.exp(), "log_density": log_density}
 
-    def loss(self, out: Mapping[str, torch.Tensor], batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        """Cross-entropy of the target map Q and the predicted distribution: mean over B of -sum Q log p."""
+    def loss(self, out: Mapping[str, torch.Tensor], batch: Mapping[str, torch.Tensor], eps: float = EPS) -> torch.Tensor:
+        """Cross-entropy of the target map Q and the predicted distribution: mean over B of -sum Q log p (no eps)."""
         q = batch["target"]
         q = q / q.sum(dim=(-2, -1), keepdim=True).clamp_min(1e-12)
         return -(q * out["log_density"]).sum(dim=(-2, -1)).mean()

@@ -8,14 +8,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from gazeattn.errors import DataError
-from gazeattn.models.c3d import Coarse, saliency_head, scaled
+from gazeattn.checkpoints import load_model_weights
+from gazeattn.models.c3d import Coarse, saliency_head
+from gazeattn.models.gaze_model import GazeModel
+from gazeattn.models.width import scaled
 from gazeattn.vocab import COMMANDS, NUM_INTENTIONS
 
 DOMAIN_CHANNELS = {"rgb": 3, "flow": 2}
@@ -50,7 +51,7 @@ class Refine(nn.Module):
         return self.net(x)
 
 
-class SaliencyBranch(nn.Module):
+class SaliencyBranch(GazeModel):
     """One DR(eye)VE saliency branch for `domain` (rgb or flow): full stream COARSE -> REFINE, and crop stream.
 
     Reads `{domain}_coarse` (B, C, T, Hc, Wc), `{domain}_last` (B, C, Hf, Wf) and, when present,
@@ -116,50 +117,10 @@ class SaliencyBranch(nn.Module):
         return out
 
 
-def model_class_name(model: nn.Module) -> str:
-    """Dotted class path of a model, as SaliencyTask stores it in its checkpoints (`model_class`)."""
-    return f"{type(model).__module__}.{type(model).__qualname__}"
-
-
-def load_model_weights(model: nn.Module, path: str | Path) -> None:
-    """Load `model`'s weights from a SaliencyTask checkpoint or a plain state dict; DataError if they do not fit."""
-    path = Path(path)
-    if not path.is_file():
-        raise DataError(path, "checkpoint not found")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # noqa: BLE001 (any unpickling failure means the same to the user)
-        raise DataError(path, f"not a readable torch checkpoint ({type(err).__name__})") from None
-    if not isinstance(ckpt, dict):
-        raise DataError(path, f"expected a checkpoint dict, got {type(ckpt).__name__}")
-    expected = model_class_name(model)
-    if "state_dict" in ckpt:
-        found = ckpt.get("model_class")
-        if found is not None and found != expected:
-            raise DataError(path, f"model_class is {found}, expected {expected}")
-        state = {k[len("model.") :]: v for k, v in ckpt["state_dict"].items() if k.startswith("model.")}
-    else:
-        state = ckpt
-    own = model.state_dict()
-    missing = sorted(set(own) - set(state))
-    unexpected = sorted(set(state) - set(own))
-    wrong = [k for k in own if k in state and tuple(state[k].shape) != tuple(own[k].shape)]
-    if missing or unexpected or wrong:
-        first = (
-            f"missing {missing[0]}"
-            if missing
-            else f"unexpected {unexpected[0]}"
-            if unexpected
-            else f"{wrong[0]} has shape {tuple(state[wrong[0]].shape)}, expected {tuple(own[wrong[0]].shape)}"
-        )
-        raise DataError(path, f"weights do not fit {expected} ({first})")
-    model.load_state_dict(state)
-
-
 _ONE = math.log(math.e - 1.0)  # softplus(_ONE) == 1: fusion starts as the reference's plain sum
 
 
-class MultiBranch(nn.Module):
+class MultiBranch(GazeModel):
     """DR(eye)VE with several domain branches (RGB + flow), fused by learned non-negative weights, then ReLU.
 
     The reference sums the branch maps; the paper lets the network learn the weight of each branch, so
@@ -212,7 +173,7 @@ class MultiBranch(nn.Module):
         return fused
 
 
-class IntentionBranched(nn.Module):
+class IntentionBranched(GazeModel):
     """Intention-Branched DR(eye)VE: one MultiBranch per command (follow, left, right, straight).
 
     `batch["command"]` (B,) long 0..4 picks the branch of each sample ('none' = 4 uses follow). A batch

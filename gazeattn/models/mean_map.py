@@ -5,7 +5,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import torch
-from torch import nn
+
+from gazeattn.models.gaze_model import GazeModel
 
 
 def check_mean_map(mean: torch.Tensor, size: int) -> torch.Tensor:
@@ -20,7 +21,7 @@ def check_mean_map(mean: torch.Tensor, size: int) -> torch.Tensor:
     return mean
 
 
-class MeanMap(nn.Module):
+class MeanMap(GazeModel):
     """Predicts G, the mean training fixation map, for every sample: {"full": (B, Hf, Wf)}.
 
     G is a buffer (saved in checkpoints); SaliencyTask sets it from the DataModule's `mean_map()`.

@@ -9,8 +9,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from gazeattn.metrics.functional import kld
-from gazeattn.models.c3d import saliency_head, scaled
+from gazeattn.metrics.functional import EPS, kld
+from gazeattn.models.c3d import saliency_head
+from gazeattn.models.gaze_model import GazeModel
+from gazeattn.models.width import scaled
 
 
 def vgg_block(cin: int, cout: int, convs: int) -> nn.Sequential:
@@ -21,7 +23,7 @@ def vgg_block(cin: int, cout: int, convs: int) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
-class MLNet(nn.Module):
+class MLNet(GazeModel):
     """MLNet on the last full frame `rgb_last` (B, 3, Hf, Wf) -> {"full": (B, Hf, Wf) >= 0}.
 
     VGG-16 conv1-conv5 with pool4 at stride 1 (features at 1/8); conv3, conv4 and conv5 features
@@ -83,10 +85,10 @@ class MLNet(nn.Module):
         )
         return {"full": full.squeeze(1)}
 
-    def loss(self, out: Mapping[str, torch.Tensor], batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        """The training loss: mean KL(target || full), or MLNet's mean(((p / max p) - y)^2 / (1 - y + 0.1))."""
+    def loss(self, out: Mapping[str, torch.Tensor], batch: Mapping[str, torch.Tensor], eps: float = EPS) -> torch.Tensor:
+        """The training loss: mean KL(target || full) (regulariser eps), or MLNet's mean(((p / max p) - y)^2 / (1 - y + 0.1))."""
         if self.objective == "kld":
-            return kld(out["full"], batch["target"]).mean()
+            return kld(out["full"], batch["target"], eps).mean()
         p = out["full"]
         y = batch["target"]
         p = p / (p.amax(dim=(-2, -1), keepdim=True) + 1e-7)

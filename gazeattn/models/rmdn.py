@@ -9,7 +9,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from gazeattn.metrics.functional import EPS
 from gazeattn.models.c3d import C3D
+from gazeattn.models.gaze_model import GazeModel
 
 
 def mixture_log_density(
@@ -32,7 +34,7 @@ def mixture_log_density(
     return torch.logsumexp(log_pi + log_norm - 0.5 * quad, dim=1)
 
 
-class RMDN(nn.Module):
+class RMDN(GazeModel):
     """RMDN on `rgb_coarse` (B, 3, T, Hc, Wc) -> {"full": (B, Hf, Wf) density >= 0, "log_density": log of it}.
 
     C3D-style features with spatial pooling only (one feature step per frame), pooled to 4x4, an LSTM over
@@ -79,8 +81,8 @@ class RMDN(nn.Module):
         log_density = mixture_log_density(p[..., 0], mu, sigma, rho, self.full_size, self.full_size)
         return {"full": log_density.exp(), "log_density": log_density}
 
-    def loss(self, out: Mapping[str, torch.Tensor], batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        """Negative log-likelihood of the target map Q under the mixture: mean over B of -sum Q log p."""
+    def loss(self, out: Mapping[str, torch.Tensor], batch: Mapping[str, torch.Tensor], eps: float = EPS) -> torch.Tensor:
+        """Negative log-likelihood of the target map Q under the mixture: mean over B of -sum Q log p (no eps)."""
         q = batch["target"]
         q = q / q.sum(dim=(-2, -1), keepdim=True).clamp_min(1e-12)
         return -(q * out["log_density"]).sum(dim=(-2, -1)).mean()

@@ -2,37 +2,21 @@
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 
 import h5py
 import numpy as np
 
-from gazeattn.callbacks.test_examples import EXAMPLES_FILE
+from gazeattn.data.sidecars import read_mean_map as read_sidecar_mean_map
+from gazeattn.data.sidecars import read_sidecar_row
 from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
 from gazeattn.reports import figures
-from gazeattn.reports.table1 import read_row as read_table1_row
-from gazeattn.reports.table1 import row_file
 from gazeattn.reports.table1 import table1 as write_table1
 from gazeattn.reports.table2 import collect, summarise
 from gazeattn.reports.table2 import table2 as write_table2
-from gazeattn.tasks.agent import CURVE_FILE
-
-
-def read_curve(run: Path, column: str) -> list[tuple[int, float]]:
-    """(step, value) of one column of an agent run's validation curve (the newest value wins per step)."""
-    path = run / CURVE_FILE
-    if not path.is_file():
-        raise DataError(path, "missing: the agent run logged no validation")
-    points: dict[int, float] = {}
-    with open(path, newline="") as f:
-        for row in csv.DictReader(f):
-            if column not in row:
-                raise DataError(path, f"missing column {column!r}")
-            points[int(row["step"])] = float(row[column])
-    return sorted(points.items())
+from gazeattn.runs import EXAMPLES, read_curve, read_table1_row, table1_row_file
 
 
 def _mask_example(cil_root: Path, split: str, frame: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -49,17 +33,12 @@ def _mask_example(cil_root: Path, split: str, frame: int) -> tuple[np.ndarray, n
         frame -= rows
     else:
         raise DataError(cil_root / split, "mask_frame: the split has fewer frames than asked")
-    row = frame
-    sidecar = cil_root / "attention" / split / source.name
-    with h5py.File(sidecar, "r") as f:
-        attention = f["attention"][row].astype(np.float32)
-    with h5py.File(cil_root / "attention" / "mean_map.h5", "r") as f:
-        mean_map = f["mean_map"][()]
-    return image, attention, mean_map
+    attention = read_sidecar_row(cil_root / "attention", split, source, frame).astype(np.float32)
+    return image, attention, read_sidecar_mean_map(cil_root / "attention")
 
 
 def _examples(run: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    path = run / EXAMPLES_FILE
+    path = run / EXAMPLES
     if not path.is_file():
         raise DataError(path, "missing: run `gazeattn test` on this gaze model first")
     with h5py.File(path, "r") as f:
@@ -103,7 +82,7 @@ def report(
     out: Path = Path("reports/demo"),
     agent_run: str = "agents/{agent}/seed{seed}",
     examples_run: str = "gaze/intention",
-    cil_root: Path = Path("data/demo/world/corl2017"),
+    cil_root: Path = Path("data/demo/corl2017"),
     mask_split: str = "SeqVal",
     mask_frame: int = 120,
     lam: float = 0.5,
@@ -130,7 +109,7 @@ def report(
     table1_md = write_table1([logs / r for r in gaze_runs], out / "table1.md")
     gaze = {}
     for r in gaze_runs:
-        row = read_table1_row(row_file(logs / r))
+        row = read_table1_row(table1_row_file(logs / r))
         gaze[str(row["model"])] = row
     runs = [logs / agent_run.format(agent=a, seed=s) for a in agents for s in seeds]
     table2_md = write_table2(runs, out / "table2.md")

@@ -12,49 +12,10 @@ import numpy as np
 from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
 from gazeattn.metrics.control import TASKS
+from gazeattn.runs import TABLE2_METRICS as METRICS
+from gazeattn.runs import TABLE2_ROW, read_table2_rows
 
-ROW_FILE = "table2_row.csv"
-METRICS = ("mse", "mae", *(f"{k}_{t}" for k in ("mse", "mae") for t in TASKS))
-ROW_FIELDS = ("agent", "seed", "step", *METRICS)
 AGENT_ORDER = ("raw", "baseline", "hard", "soft", "dual")  # the paper's row order; others follow by name
-
-
-def write_row(folder: str | Path, row: Mapping[str, object]) -> Path:
-    """Write one run's row (agent, seed, step, mse, mae, per-task errors) as `table2_row.csv` and `.md`."""
-    folder = Path(folder)
-    with atomic_path(folder / ROW_FILE) as tmp, open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=ROW_FIELDS)
-        writer.writeheader()
-        writer.writerow({k: row.get(k, "") for k in ROW_FIELDS})
-    head = ("agent", "seed", "step", "mse", "mae")
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
-             "| " + " | ".join(_fmt(row.get(k, "")) for k in head) + " |"]
-    with atomic_path(folder / "table2_row.md") as tmp:
-        tmp.write_text("\n".join(lines) + "\n")
-    return folder / ROW_FILE
-
-
-def _fmt(value: object) -> str:
-    return f"{value:.4f}" if isinstance(value, float) else str(value)
-
-
-def read_rows(path: Path) -> list[dict[str, object]]:
-    """The rows of a table2_row.csv, numbers as floats; DataError naming the file and the bad field."""
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    out = []
-    for row in rows:
-        for field in ("agent", "seed", "mse", "mae"):
-            if field not in row:
-                raise DataError(path, f"missing column {field!r}")
-        parsed: dict[str, object] = {"agent": row["agent"], "seed": row["seed"], "step": row.get("step", "")}
-        for field in METRICS:
-            try:
-                parsed[field] = float(row.get(field) or "nan")
-            except ValueError:
-                raise DataError(path, f"column {field!r} is not a number: {row[field]!r}") from None
-        out.append(parsed)
-    return out
 
 
 def collect(runs: Sequence[Path]) -> list[dict[str, object]]:
@@ -64,15 +25,15 @@ def collect(runs: Sequence[Path]) -> list[dict[str, object]]:
         if run.is_file():
             files.append(run)
         elif run.is_dir():
-            found = list(run.rglob(ROW_FILE))
+            found = list(run.rglob(TABLE2_ROW))
             if not found:
-                raise DataError(run, f"no {ROW_FILE} inside (run `gazeattn test` on the agents first)")
+                raise DataError(run, f"no {TABLE2_ROW} inside (run `gazeattn test` on the agents first)")
             files += found
         else:
             raise DataError(run, "no such run folder or table2_row.csv")
     latest: dict[tuple[str, str], dict[str, object]] = {}
     for path in sorted(set(files), key=lambda p: p.stat().st_mtime):
-        for row in read_rows(path):
+        for row in read_table2_rows(path):
             latest[(str(row["agent"]), str(row["seed"]))] = row
     return list(latest.values())
 

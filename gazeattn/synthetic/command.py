@@ -20,6 +20,7 @@ from tqdm import tqdm
 from gazeattn.synthetic.config import CilSpec, Mount, Population, RecordingSpec, SynthConfig
 from gazeattn.synthetic.episodes import cil_stream, record_episode, recording_rows
 from gazeattn.synthetic.writers import recording_done, write_cil_file, write_recording
+from gazeattn.workers import available_cores
 
 __all__ = ["synth", "generate", "plan_units"]
 
@@ -130,7 +131,8 @@ def generate(cfg: SynthConfig, progress: bool = True) -> dict:
     start = time.perf_counter()
     written = rendered = 0
     with tqdm(total=total, unit="frame", desc="synth", disable=not progress or not todo) as bar:
-        if cfg.workers == 1 or len(todo) <= 1:
+        workers = min(cfg.workers, available_cores())  # results do not depend on it: each unit is seeded alone
+        if workers == 1 or len(todo) <= 1:
             for u in todo:
                 w, n = _run_unit(u, cfg)
                 written, rendered = written + w, rendered + n
@@ -139,7 +141,7 @@ def generate(cfg: SynthConfig, progress: bool = True) -> dict:
             # fork where there is one: no __main__ guard needed in callers' scripts; the workers share no state
             methods = multiprocessing.get_all_start_methods()
             ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-            with cf.ProcessPoolExecutor(max_workers=cfg.workers, mp_context=ctx) as pool:
+            with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
                 futures = {pool.submit(_run_unit, u, cfg): u for u in todo}
                 for fut in cf.as_completed(futures):
                     w, n = fut.result()

@@ -2,43 +2,23 @@
 
 Loss: the task-weighted MSE of the command's head (`gazeattn.metrics.control`), Adam (lr 2e-4 as the
 paper), an optional step decay. Validation and test log the task-weighted MSE and MAE and the per-task
-errors against the global step (tensorboard, and `val_curve.csv` in the log folder: the paper's Figure 7).
-`gazeattn test` writes the run's Table II row (`table2_row.csv` / `.md`) into its log folder.
+errors against the global step (tensorboard, and `val_curve.csv` in the run folder: the paper's Figure 7).
+`gazeattn test` writes the run's Table II row (`table2_row.csv` / `.md`) into the run it tests (gazeattn.runs).
 """
 
 from __future__ import annotations
 
-import csv
-import os
 from collections.abc import Sequence
-from pathlib import Path
 
 import torch
-from lightning.pytorch import LightningModule
 from torch import Tensor, nn
 
-from gazeattn.data.resumable import reseed
-from gazeattn.io import atomic_path
 from gazeattn.metrics.control import CODEVILLA_WEIGHTS, TaskWeightedMAE, TaskWeightedMSE, task_weighted_mse
-from gazeattn.reports.table2 import write_row
-
-CURVE_FILE = "val_curve.csv"
-
-
-def write_curve_point(path: Path, step: int, results: dict[str, float]) -> None:
-    """Add the validation results at `step` to the curve CSV (atomically); rows from `step` on are
-    replaced, so a run resumed from an earlier checkpoint leaves no duplicate or stale points."""
-    rows = []
-    if path.exists():
-        with open(path, newline="") as f:
-            rows = [r for r in csv.DictReader(f) if int(r["step"]) < step]
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=["step", *results])
-        writer.writeheader()
-        writer.writerows([*rows, {"step": step, **results}])
+from gazeattn.runs import CURVE, write_curve_point, write_table2_row
+from gazeattn.tasks.base import BaseTask
 
 
-class AgentTask(LightningModule):
+class AgentTask(BaseTask):
     """A driving agent (`model`: CIL or DualBranchCIL) trained by imitation on (B, 4) control targets."""
 
     def __init__(
@@ -61,20 +41,10 @@ class AgentTask(LightningModule):
             {f"{stage}_{kind}": cls(self.weights) for stage in ("val", "test")
              for kind, cls in (("mse", TaskWeightedMSE), ("mae", TaskWeightedMAE))}
         )
-        self.seed: int | None = None
-        self.trained_steps: int | None = None  # global step of the loaded checkpoint (test after fit)
 
     def forward(self, batch: dict[str, Tensor]) -> Tensor:
         """Controls (B, 4) of a driving batch."""
         return self.model(batch)
-
-    def setup(self, stage: str) -> None:
-        if stage == "fit" or self.seed is None:
-            seed = os.environ.get("PL_GLOBAL_SEED")
-            self.seed = int(seed) if seed is not None else None
-
-    def on_train_batch_start(self, batch: dict[str, Tensor], batch_idx: int) -> None:
-        reseed(self.global_step)  # dropout as a function of (seed, step): a resumed run repeats the masks
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
         loss = task_weighted_mse(self(batch), batch["target"], self.weights)
@@ -106,30 +76,19 @@ class AgentTask(LightningModule):
         results = self._results("val")
         self.log_dict({f"val/{k}": v for k, v in results.items() if k != "mae"})
         self.log("val/mae", results["mae"], prog_bar=True)
-        log_dir = self.trainer.log_dir  # a collective under DDP (broadcast): every rank asks
-        if not self.trainer.sanity_checking and self.trainer.is_global_zero and log_dir:
-            write_curve_point(Path(log_dir) / CURVE_FILE, self.global_step, results)
+        if not self.trainer.sanity_checking:
+            self.write_run_file(lambda run: write_curve_point(run / CURVE, self.global_step, results))
 
     def on_test_epoch_end(self) -> None:
         results = self._results("test")
         self.log_dict({f"test/{k}": v for k, v in results.items()})
-        log_dir = self.trainer.log_dir  # a collective under DDP (broadcast): every rank asks
-        if self.trainer.is_global_zero and log_dir:
-            step = self.trained_steps if self.trained_steps is not None else self.global_step
-            row = {"agent": self.hparams.agent, "seed": self.seed, "step": step, **results}
-            write_row(Path(log_dir), row)
+        step = self.trained_steps if self.trained_steps is not None else self.global_step
+        row = {"agent": self.hparams.agent, "seed": self.seed, "step": step, **results}
+        self.write_run_file(lambda run: write_table2_row(run, row))
 
-    def on_save_checkpoint(self, checkpoint: dict) -> None:
-        checkpoint["seed"] = self.seed  # the training seed, for the Table II row of a later `gazeattn test`
-
-    def on_load_checkpoint(self, checkpoint: dict) -> None:
-        self.seed = checkpoint.get("seed", self.seed)
-        self.trained_steps = checkpoint.get("global_step")
-
-    def configure_optimizers(self):
-        optimizer = torch.optim.Adam(self.model.parameters(), lr=self.hparams.lr)
+    def lr_scheduler(self, optimizer: torch.optim.Optimizer) -> dict | None:
+        """Halve (lr_gamma) the learning rate every lr_step steps, when lr_step is set."""
         if self.hparams.lr_step is None:
-            return optimizer
+            return None
         decay = torch.optim.lr_scheduler.StepLR(optimizer, self.hparams.lr_step, gamma=self.hparams.lr_gamma)
-        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": decay, "interval": "step"}}
-
+        return {"scheduler": decay, "interval": "step"}

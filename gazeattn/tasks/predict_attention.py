@@ -7,8 +7,8 @@ import torch.nn.functional as F
 from lightning.pytorch import LightningModule
 from torch import Tensor, nn
 
-from gazeattn.data.driving_datamodule import MAP_SHAPE
-from gazeattn.models.dreyeve import load_model_weights
+from gazeattn.checkpoints import load_model_weights
+from gazeattn.data.sidecars import MAP_SHAPE
 
 
 def max_scaled(maps: Tensor) -> Tensor:
@@ -24,7 +24,7 @@ class AttentionPredictor(LightningModule):
     """
 
     def __init__(self, model: nn.Module, checkpoint: str) -> None:
-        """checkpoint: a SaliencyTask checkpoint of `model`'s class (loaded with weights_only=True)."""
+        """checkpoint: a SaliencyTask checkpoint of `model`'s class, or its run folder (loaded with weights_only=True)."""
         super().__init__()
         self.save_hyperparameters(ignore=["model"])
         self.model = model

@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
+import numpy as np
 import torch
-from lightning.pytorch import LightningModule
 from torch import nn
 from torchmetrics import MetricCollection, SumMetric
 
-from gazeattn.data.resumable import reseed
-from gazeattn.metrics.functional import EPS, kld
+from gazeattn.checkpoints import record_model_class
+from gazeattn.metrics.functional import EPS
 from gazeattn.metrics.saliency import (
     NSS,
     AUCJudd,
@@ -19,21 +19,19 @@ from gazeattn.metrics.saliency import (
     KLDivergence,
     Similarity,
 )
-from gazeattn.models.dreyeve import model_class_name
-from gazeattn.reports.table1 import write_row
+from gazeattn.models.gaze_model import GazeModel
+from gazeattn.runs import write_table1_row
+from gazeattn.tasks.base import BaseTask
 
 
-def saliency_loss(
-    out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], eps: float = EPS
-) -> torch.Tensor:
-    """DR(eye)VE loss: mean KL(target || full) plus mean KL(target_crop || crop) when the model gives a crop map."""
-    loss = kld(out["full"], batch["target"], eps).mean()
-    if "crop" in out:
-        loss = loss + kld(out["crop"], batch["target_crop"], eps).mean()
-    return loss
+@runtime_checkable
+class MeanMapSource(Protocol):
+    """A DataModule that gives the training mean fixation map G (Hf, Wf)."""
+
+    def mean_map(self) -> np.ndarray: ...
 
 
-class SaliencyTask(LightningModule):
+class SaliencyTask(BaseTask):
     """One LightningModule for every gaze model: Adam, KL (or the model's own `loss`), Table I metrics.
 
     Validation and test log KLD, CC, NSS, SIM and IG (against the DataModule's mean map G) on all frames
@@ -63,6 +61,8 @@ class SaliencyTask(LightningModule):
         name: str | None = None,
     ):
         super().__init__()
+        if not isinstance(model, GazeModel):
+            raise ValueError(f"model: {type(model).__name__} is no gazeattn GazeModel (gazeattn.models.gaze_model)")
         self.save_hyperparameters(ignore=["model"])
         self.model = model
         self.name = name or type(model).__name__
@@ -91,38 +91,30 @@ class SaliencyTask(LightningModule):
 
     def setup(self, stage: str) -> None:
         """Take the mean training map G from the DataModule (IG baseline; the prediction of MeanMap, DeepGaze's bias)."""
+        super().setup(stage)
         datamodule = self.trainer.datamodule if self._trainer is not None else None
-        if datamodule is None or not hasattr(datamodule, "mean_map"):
+        if not isinstance(datamodule, MeanMapSource):
             if stage != "predict":
                 raise ValueError("data: SaliencyTask needs a DataModule with mean_map() (the IG baseline G)")
             return
         mean = torch.as_tensor(datamodule.mean_map(), dtype=torch.float32)
         self.mean_map = (mean / mean.sum()).to(self.device)
-        if hasattr(self.model, "set_mean_map"):
-            self.model.set_mean_map(mean)
+        self.model.set_mean_map(mean)
 
     def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """Batch dict -> the model's output maps."""
         return self.model(batch)
 
     def loss(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """The model's own `loss(out, batch)` if it has one, else the DR(eye)VE KL loss."""
-        if hasattr(self.model, "loss"):
-            return self.model.loss(out, batch)
-        return saliency_loss(out, batch, self.hparams.eps)
-
-    def on_train_batch_start(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
-        reseed(self.global_step)  # dropout as a function of (seed, step): a resumed run repeats the masks
+        """The model's training loss (DR(eye)VE's KL unless the model has its own), with this task's eps."""
+        return self.model.loss(out, batch, self.hparams.eps)
 
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor | None:
         """The loss of one batch; None (the step is skipped) for a model with nothing to train (the mean map)."""
         out = self(batch)
         loss = self.loss(out, batch)
         self.log("train/loss", loss, prog_bar=True, batch_size=batch["target"].shape[0])
-        return loss if self._trainable() else None
-
-    def _trainable(self) -> list[nn.Parameter]:
-        return [p for p in self.model.parameters() if p.requires_grad]
+        return loss if self.trainable_parameters() else None
 
     def _evaluate(self, stage: str, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         out = self(batch)
@@ -167,29 +159,25 @@ class SaliencyTask(LightningModule):
         row["driving_frames"] = int(self.frames["driving"].compute())
         for metric in self.frames.values():
             metric.reset()
-        log_dir = self.trainer.log_dir  # a collective under DDP (broadcast): every rank asks, or rank 0 hangs
-        if self.trainer.is_global_zero and log_dir is not None:
-            write_row(log_dir, row)
+        self.write_run_file(lambda run: write_table1_row(run, row))
 
     def predict_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         """Batch dict -> (B, Hf, Wf) predicted maps."""
         return self(batch)["full"]
 
-    def configure_optimizers(self) -> Any:
-        params = self._trainable()
-        if not params:  # the mean map: nothing to train (`fit` with 0 steps, or test only)
-            return None
-        optimizer = torch.optim.Adam(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+    def lr_scheduler(self, optimizer: torch.optim.Optimizer) -> dict[str, Any] | None:
+        """ReduceLROnPlateau on val/kld (DR(eye)VE's schedule) when plateau_patience is set."""
         if self.hparams.plateau_patience is None:
-            return optimizer
+            return None
         scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
             optimizer,
             factor=self.hparams.plateau_factor,
             patience=self.hparams.plateau_patience,
             min_lr=self.hparams.min_lr,
         )
-        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "monitor": "val/kld"}}
+        return {"scheduler": scheduler, "monitor": "val/kld"}
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
-        """Record the model's class, so MultiBranch can refuse a checkpoint of another model."""
-        checkpoint["model_class"] = model_class_name(self.model)
+        """Record the seed and the model's class, so MultiBranch can refuse a checkpoint of another model."""
+        super().on_save_checkpoint(checkpoint)
+        record_model_class(checkpoint, self.model)

@@ -1,0 +1,230 @@
+"""What a run folder holds: the files tasks and callbacks write there, and reports and the pipeline only read.
+
+A run is one folder, `<logs>/<run>` (e.g. `lightning_logs/demo/gaze/rgb_branch`): the logger's `save_dir/name/version`,
+tensorboard events, `config.yaml`, `checkpoints/` (`last.ckpt` and the ModelCheckpoint's kept one), and
+- `table1_row.csv` / `.md`: a gaze model's Table I row (SaliencyTask, `gazeattn test`);
+- `table2_row.csv` / `.md`: an agent's Table II row (AgentTask, `gazeattn test`);
+- `val_curve.csv`: an agent's test-set errors at every validation (the paper's Figure 7);
+- `test_examples.h5`: a few test frames with predicted and true maps (SaliencyTestExamples, Figure 5);
+- `.done`: the pipeline's marker of a finished fit-and-test, holding the checkpoint it tested.
+
+This module imports nothing of gazeattn's tasks, callbacks or reports, so each of them can import it.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from gazeattn.errors import DataError
+from gazeattn.io import atomic_path
+from gazeattn.metrics.control import TASKS
+
+CHECKPOINTS = "checkpoints"
+LAST_CHECKPOINT = "last.ckpt"
+DONE = ".done"
+TABLE1_ROW = "table1_row.csv"
+TABLE2_ROW = "table2_row.csv"
+CURVE = "val_curve.csv"
+EXAMPLES = "test_examples.h5"
+
+# Table I row: (csv column, Markdown header); the first five are the paper's Table I, the rest the other metrics
+TABLE1_COLUMNS = (
+    ("model", "Network"),
+    ("kld", "D_KL all (↓)"),
+    ("cc", "CC all (↑)"),
+    ("kld_driving", "D_KL driving (↓)"),
+    ("cc_driving", "CC driving (↑)"),
+    ("nss", "NSS all"),
+    ("sim", "SIM all"),
+    ("ig", "IG all (bits)"),
+    ("auc", "AUC-J all"),
+    ("nss_driving", "NSS driving"),
+    ("sim_driving", "SIM driving"),
+    ("ig_driving", "IG driving (bits)"),
+    ("auc_driving", "AUC-J driving"),
+    ("frames", "frames"),
+    ("driving_frames", "driving frames"),
+)
+TABLE1_FIELDS = tuple(name for name, _ in TABLE1_COLUMNS)
+TABLE1_COUNTS = ("frames", "driving_frames")
+# Table II row: the agent, its seed and trained steps, the task-weighted errors and the per-task ones
+TABLE2_METRICS = ("mse", "mae", *(f"{k}_{t}" for k in ("mse", "mae") for t in TASKS))
+TABLE2_FIELDS = ("agent", "seed", "step", *TABLE2_METRICS)
+
+
+# --- checkpoints of a run ---------------------------------------------------------------------------------
+
+def checkpoint_of(run_dir: str | Path) -> Path:
+    """The checkpoint a finished run is tested and used from: the one its ModelCheckpoint kept besides
+    `last.ckpt` (the best by its monitor, e.g. val/kld; or its newest), else `last.ckpt`."""
+    ckpts = Path(run_dir) / CHECKPOINTS
+    kept = sorted((p for p in ckpts.glob("*.ckpt") if not p.name.startswith("last")),
+                  key=lambda p: p.stat().st_mtime)
+    if kept:
+        return kept[-1]
+    if (ckpts / LAST_CHECKPOINT).exists():
+        return ckpts / LAST_CHECKPOINT
+    raise DataError(ckpts, f"no checkpoint found (has the run {Path(run_dir).name!r} been trained?)")
+
+
+def resolve_checkpoint(path: str | Path) -> Path:
+    """A checkpoint argument as a file: a `.ckpt` (or state-dict) file as it is, a run folder as its `checkpoint_of`."""
+    path = Path(path)
+    return checkpoint_of(path) if path.is_dir() else path
+
+
+def run_of_checkpoint(ckpt: str | Path | None) -> Path | None:
+    """The run folder of a checkpoint stored as `<run>/checkpoints/<name>.ckpt`, else None."""
+    if ckpt is None or str(ckpt) in ("last", "best", "hpc"):
+        return None
+    ckpt = Path(ckpt)
+    return ckpt.parent.parent if ckpt.parent.name == CHECKPOINTS else None
+
+
+def trainer_run_dir(trainer) -> Path | None:
+    """The run folder a Lightning trainer's results go to: the tested checkpoint's run (`<run>/checkpoints/x.ckpt`),
+    else the logger's folder. Every rank must call it (the logger's folder is a collective under DDP)."""
+    log_dir = trainer.log_dir
+    return run_of_checkpoint(getattr(trainer, "ckpt_path", None)) or (Path(log_dir) if log_dir else None)
+
+
+# --- Table I rows -------------------------------------------------------------------------------------------
+
+def _cell(value: object, count: bool = False) -> str:
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "n/a"
+        return f"{value:.0f}" if count else f"{value:.3f}"
+    return str(value)
+
+
+def table1_markdown(rows: Sequence[Mapping[str, object]]) -> str:
+    """Table I rows (dicts over TABLE1_FIELDS) -> a Markdown table, numbers with 3 decimals."""
+    lines = ["| " + " | ".join(h for _, h in TABLE1_COLUMNS) + " |", "|" + "---|" * len(TABLE1_COLUMNS)]
+    lines += ["| " + " | ".join(_cell(row.get(f, float("nan")), f in TABLE1_COUNTS) for f in TABLE1_FIELDS) + " |"
+              for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def write_table1_csv(path: Path, rows: Sequence[Mapping[str, object]]) -> None:
+    """Table I rows as CSV over TABLE1_FIELDS (missing values NaN), atomically."""
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=TABLE1_FIELDS)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: row.get(k, float("nan")) for k in TABLE1_FIELDS})
+
+
+def write_table1_row(folder: str | Path, row: Mapping[str, object]) -> Path:
+    """Write one model's Table I row as `folder/table1_row.csv` and `.md` (atomically); returns the CSV path."""
+    folder = Path(folder)
+    write_table1_csv(folder / TABLE1_ROW, [row])
+    with atomic_path(folder / "table1_row.md") as tmp:
+        tmp.write_text(table1_markdown([row]))
+    return folder / TABLE1_ROW
+
+
+def table1_row_file(run: Path) -> Path:
+    """The table1_row.csv of a run: the file itself, the run folder's own, or the newest below it."""
+    if run.is_file():
+        return run
+    if not run.is_dir():
+        raise DataError(run, "no such run folder or table1_row.csv")
+    if (run / TABLE1_ROW).is_file():
+        return run / TABLE1_ROW
+    found = sorted(run.rglob(TABLE1_ROW), key=lambda p: p.stat().st_mtime)
+    if not found:
+        raise DataError(run, f"no {TABLE1_ROW} inside (run `gazeattn test` on this model first)")
+    return found[-1]
+
+
+def read_table1_row(path: str | Path) -> dict[str, object]:
+    """One row from a `table1_row.csv` (numbers as floats); DataError naming the file and the missing field."""
+    path = Path(path)
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if len(rows) != 1:
+        raise DataError(path, f"expected one data row, found {len(rows)}")
+    row = rows[0]
+    for field in ("model", "kld", "cc", "kld_driving", "cc_driving"):
+        if field not in row:
+            raise DataError(path, f"missing column {field!r}")
+    out: dict[str, object] = {"model": row["model"]}
+    for field in TABLE1_FIELDS[1:]:
+        try:
+            out[field] = float(row.get(field) or "nan")
+        except ValueError:
+            raise DataError(path, f"column {field!r} is not a number: {row[field]!r}") from None
+    return out
+
+
+# --- Table II rows ------------------------------------------------------------------------------------------
+
+def _fmt(value: object) -> str:
+    return f"{value:.4f}" if isinstance(value, float) else str(value)
+
+
+def write_table2_row(folder: str | Path, row: Mapping[str, object]) -> Path:
+    """Write one run's row (agent, seed, step, mse, mae, per-task errors) as `table2_row.csv` and `.md`."""
+    folder = Path(folder)
+    with atomic_path(folder / TABLE2_ROW) as tmp, open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=TABLE2_FIELDS)
+        writer.writeheader()
+        writer.writerow({k: row.get(k, "") for k in TABLE2_FIELDS})
+    head = ("agent", "seed", "step", "mse", "mae")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
+             "| " + " | ".join(_fmt(row.get(k, "")) for k in head) + " |"]
+    with atomic_path(folder / "table2_row.md") as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
+    return folder / TABLE2_ROW
+
+
+def read_table2_rows(path: Path) -> list[dict[str, object]]:
+    """The rows of a table2_row.csv, numbers as floats; DataError naming the file and the bad field."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    out = []
+    for row in rows:
+        for field in ("agent", "seed", "mse", "mae"):
+            if field not in row:
+                raise DataError(path, f"missing column {field!r}")
+        parsed: dict[str, object] = {"agent": row["agent"], "seed": row["seed"], "step": row.get("step", "")}
+        for field in TABLE2_METRICS:
+            try:
+                parsed[field] = float(row.get(field) or "nan")
+            except ValueError:
+                raise DataError(path, f"column {field!r} is not a number: {row[field]!r}") from None
+        out.append(parsed)
+    return out
+
+
+# --- the validation curve -----------------------------------------------------------------------------------
+
+def write_curve_point(path: Path, step: int, results: Mapping[str, float]) -> None:
+    """Add the validation results at `step` to the curve CSV (atomically); rows from `step` on are
+    replaced, so a run resumed from an earlier checkpoint leaves no duplicate or stale points."""
+    rows = []
+    if path.exists():
+        with open(path, newline="") as f:
+            rows = [r for r in csv.DictReader(f) if int(r["step"]) < step]
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=["step", *results])
+        writer.writeheader()
+        writer.writerows([*rows, {"step": step, **results}])
+
+
+def read_curve(run: Path, column: str) -> list[tuple[int, float]]:
+    """(step, value) of one column of an agent run's validation curve (the newest value wins per step)."""
+    path = Path(run) / CURVE
+    if not path.is_file():
+        raise DataError(path, "missing: the agent run logged no validation")
+    points: dict[int, float] = {}
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            if column not in row:
+                raise DataError(path, f"missing column {column!r}")
+            points[int(row["step"])] = float(row[column])
+    return sorted(points.items())

@@ -1,0 +1,133 @@
+"""Every config file parses, as the pipelines compose it; each stage reads and writes under its pipeline's roots,
+run alone (the configs' own paths) as through the pipeline (the roots it hands over)."""
+
+from __future__ import annotations
+
+import shlex
+from pathlib import Path
+
+import pytest
+import yaml
+from config_helpers import ROOT, pipeline_stages
+
+from gazeattn.cli import main
+from gazeattn.pipeline import Pipeline
+
+PIPELINES = ("configs/demo/pipeline.yaml", "configs/paper/pipeline.yaml")
+
+
+def _roots(pipeline: str) -> dict[str, str]:
+    config = yaml.safe_load((ROOT / pipeline).read_text())
+    return {k: config[k] for k in ("logs", "report", "data")}
+
+
+def _expanded(pipeline: str):
+    """(stage, foreach values, Pipeline) of every run of a pipeline (agents: one seed each)."""
+    roots = _roots(pipeline)
+    expander = Pipeline(Path(roots["logs"]), roots, cli=lambda argv: 0)
+    for stage in pipeline_stages(pipeline):
+        for extra in expander.expand(stage):
+            if extra.get("seed", 1) == 1:
+                yield stage, extra, expander
+
+
+def _printed(argv: list[str], capsys) -> dict:
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as done:
+        main([*argv, "--print_config"])
+    assert done.value.code == 0, capsys.readouterr().err
+    return yaml.safe_load(capsys.readouterr().out)
+
+
+def _fit_cases():
+    for pipeline in PIPELINES:
+        for stage, extra, expander in _expanded(pipeline):
+            if stage.fit is not None:
+                run = expander.fill(stage.run_name or stage.name, extra)
+                yield pytest.param(pipeline, stage, extra, id=f"{pipeline.split('/')[1]}:{run}")
+
+
+@pytest.mark.parametrize(("pipeline", "stage", "extra"), list(_fit_cases()))
+def test_fit_stage_configs_parse_and_use_the_pipeline_roots(pipeline, stage, extra, capsys):
+    roots = _roots(pipeline)
+    expander = Pipeline(Path(roots["logs"]), roots, cli=lambda argv: 0)
+    run = expander.fill(stage.run_name or stage.name, extra)
+    configs = [arg for path in stage.configs() for arg in ("--config", str(ROOT / expander.fill(path, extra)))]
+    handed = [expander.fill(a, extra) for a in stage.args]
+    alone, piped = _printed(["fit", *configs], capsys), _printed(["fit", *configs, *handed], capsys)
+    assert alone == piped  # the configs' own paths are the pipeline's: nothing points elsewhere
+    logger = alone["trainer"]["logger"]["init_args"]
+    assert Path(logger["save_dir"], logger["name"]) == Path(roots["logs"])
+    assert logger["version"] == run  # run alone, a fit lands in the run folder the pipeline gives it
+    data = alone["data"]["init_args"]
+    key, sub = ("cache", "gaze_cache") if "cache" in data else ("root", "corl2017")
+    assert Path(data[key]) == Path(roots["data"], sub)
+    checkpoints = alone["model"]["init_args"]["model"]["init_args"].get("checkpoints") or {}
+    for domain, path in checkpoints.items():  # branch checkpoints name the branch runs of the same pipeline
+        assert Path(path) == Path(roots["logs"], "gaze", f"{domain}_branch")
+
+
+def _run_cases():
+    for pipeline in PIPELINES:
+        for stage, extra, expander in _expanded(pipeline):
+            if stage.run is not None:
+                yield pytest.param(pipeline, expander.fill(stage.run, extra), id=f"{pipeline.split('/')[1]}:{stage.name}")
+
+
+@pytest.mark.parametrize(("pipeline", "command"), list(_run_cases()))
+def test_command_stage_configs_parse_and_use_the_pipeline_roots(pipeline, command, capsys):
+    roots = _roots(pipeline)
+    argv = shlex.split(command)
+    argv = [str(ROOT / a) if a.startswith("configs/") else a for a in argv]
+    configs = [argv[i + 1] for i, a in enumerate(argv) if a == "--config"]
+    alone = _printed([argv[0], *(x for c in configs for x in ("--config", c))], capsys)
+    piped = _printed(argv, capsys)
+    assert alone == piped  # the stage's own config already says what the pipeline hands it
+    data, logs = Path(roots["data"]), Path(roots["logs"])
+    if argv[0] == "synth":
+        assert Path(alone["out"]) == data
+    elif argv[0] == "prepare":
+        assert (Path(alone["root"]), Path(alone["cache"])) == (data, data / "gaze_cache")
+    elif argv[0] == "predict":
+        assert Path(alone["model"]["init_args"]["checkpoint"]) == logs / "gaze" / "intention"
+        assert Path(alone["data"]["init_args"]["root"]) == data / "corl2017"
+        assert Path(alone["data"]["init_args"]["cache"]) == data / "gaze_cache"
+    elif argv[0] == "report":
+        assert (Path(alone["logs"]), Path(alone["out"])) == (logs, Path(roots["report"]))
+        assert Path(alone["cil_root"]) == data / "corl2017"
+    else:
+        raise AssertionError(f"unexpected stage command {argv[0]!r}")
+
+
+def test_every_config_file_is_used_by_a_pipeline():
+    """No YAML under configs/ is left out of the parsing above (a file nobody runs drifts unseen)."""
+    used = {ROOT / p for p in PIPELINES}
+    for pipeline in PIPELINES:
+        for stage, extra, expander in _expanded(pipeline):
+            used |= {ROOT / expander.fill(p, extra) for p in stage.configs()}
+            if stage.run is not None:
+                argv = shlex.split(expander.fill(stage.run, extra))
+                used |= {ROOT / argv[i + 1] for i, a in enumerate(argv) if a == "--config"}
+    unused = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "configs").rglob("*.yaml") if p not in used)
+    assert unused == ["configs/gaze/intention_rgb_branch.yaml"]  # the RGB-only ablation: parsed below
+
+
+def test_the_rgb_only_intention_ablation_parses(capsys):
+    files = ["trainer/gaze.yaml", "data/gaze.yaml", "gaze/intention_rgb_branch.yaml", "paper/gaze.yaml"]
+    printed = _printed(["fit", *(x for f in files for x in ("--config", str(ROOT / "configs" / f)))], capsys)
+    assert printed["model"]["init_args"]["model"]["init_args"]["domains"] == ["rgb"]
+    assert printed["trainer"]["logger"]["init_args"]["version"] == "gaze/intention_rgb_branch"
+
+
+@pytest.mark.parametrize(("flag", "given", "parsed"), [("limit_val_batches", "1", 1), ("limit_val_batches", "1.0", 1.0),
+                                                       ("limit_test_batches", "0.25", 0.25), ("overfit_batches", "3", 3)])
+def test_batch_counts_stay_counts(flag, given, parsed, capsys, tmp_path):
+    """`--trainer.limit_val_batches 1` is one batch (an int), not all of them (1.0); the same from a YAML file."""
+    files = ["trainer/agent.yaml", "data/driving.yaml", "agents/raw.yaml", "demo/agents.yaml"]
+    configs = [x for f in files for x in ("--config", str(ROOT / "configs" / f))]
+    value = _printed(["fit", *configs, f"--trainer.{flag}", given], capsys)["trainer"][flag]
+    assert value == parsed and type(value) is type(parsed)
+    overlay = tmp_path / "limits.yaml"
+    overlay.write_text(f"trainer:\n  {flag}: {given}\n")
+    value = _printed(["fit", *configs, "--config", str(overlay)], capsys)["trainer"][flag]
+    assert value == parsed and type(value) is type(parsed)

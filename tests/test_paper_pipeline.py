@@ -1,0 +1,80 @@
+"""The paper-size pipeline runs as written: `configs/paper/pipeline.yaml` end to end, and the README's scaling-up
+commands one by one, at paper model sizes on a few synthetic frames. Only steps, frames and batches are
+overridden, never a path: each stage must find what the one before it wrote."""
+
+from __future__ import annotations
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+import yaml
+from config_helpers import ROOT
+
+from gazeattn.cli import main
+from gazeattn.runs import TABLE1_ROW, TABLE2_ROW
+
+# a few frames of each kind: 4 gaze episodes of 30 frames (448x196), 4 CoRL2017 files of 6 frames
+SYNTH = [
+    "--recordings.frames", "30",
+    "--recordings.sets", "[{prefix: Town01_s01, town: Town01, subject: s01, episodes: 2},"
+                         " {prefix: Town01_val_s08, town: Town01, subject: s08, episodes: 1},"
+                         " {prefix: Town01_test_s09, town: Town01, subject: s09, episodes: 1}]",
+    "--cil.frames_per_file", "6", "--cil.chunk_files", "1",
+    "--cil.train", "[{town: Town01, files: 2}]",
+    "--cil.val", "[{town: Town01, files: 1}, {town: Town02, files: 1}]",
+]  # fmt: skip
+STEPS = ["--trainer.max_steps", "1", "--trainer.val_check_interval", "1", "--trainer.limit_val_batches", "1",
+         "--trainer.limit_test_batches", "1", "--trainer.enable_progress_bar", "false"]  # fmt: skip
+GAZE = [*STEPS, "--data.init_args.batch_size", "1"]
+AGENTS = [*STEPS, "--data.init_args.batch_size", "2"]
+PREDICT = ["--data.init_args.batch_size", "4", "--trainer.enable_progress_bar", "false"]
+OVERRIDES = {"synth": SYNTH, "gaze_branches": GAZE, "gaze_fusion": GAZE, "gaze_intention": GAZE,
+             "gaze_baselines": GAZE, "attention": PREDICT, "agents": AGENTS}
+GAZE_RUNS = ("rgb_branch", "flow_branch", "fusion", "intention", "mean_map", "mlnet", "rmdn", "deepgaze")
+
+
+@pytest.fixture()
+def workspace(tmp_path, monkeypatch):
+    """An empty folder to run in, with the repository's configs (read-only use) where the commands expect them."""
+    (tmp_path / "configs").symlink_to(ROOT / "configs", target_is_directory=True)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def test_the_paper_pipeline_runs_as_written(workspace):
+    overrides = yaml.safe_dump(OVERRIDES, default_flow_style=True, width=10_000)
+    assert main(["demo", "--config", "configs/paper/pipeline.yaml", "--overrides", overrides]) == 0
+    logs = workspace / "lightning_logs" / "paper"
+    for run in GAZE_RUNS:
+        assert (logs / "gaze" / run / TABLE1_ROW).is_file(), run  # each tested run's row in its own folder
+    assert sorted(p.parent.relative_to(logs).as_posix() for p in logs.glob("agents/*/*/" + TABLE2_ROW)) == [
+        f"agents/{a}/seed{s}" for a in ("baseline", "dual", "hard", "raw", "soft") for s in (1, 2, 3)]
+    attention = workspace / "data" / "paper" / "corl2017" / "attention"
+    assert len(list(attention.glob("Seq*/data_*.h5"))) == 4
+    report = (workspace / "reports" / "paper" / "report.md").read_text()
+    assert "Intention-Branched DR(eye)VE" in report and "| dual | 3 |" in report
+
+
+def readme_commands() -> list[str]:
+    """The shell commands of the README's scaling-up block (the ```sh block under "Scaling up")."""
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Scaling up"):]
+    block = re.search(r"```sh\n(.*?)```", section, re.S).group(1)
+    return [line for line in block.replace("\\\n", " ").splitlines() if line.startswith("gazeattn ")]
+
+
+def test_the_readme_scaling_up_commands_run_as_written(workspace):
+    commands = readme_commands()
+    assert len(commands) >= 8
+    for command in commands:
+        argv = shlex.split(command)[1:]
+        extra = {"synth": SYNTH, "predict": PREDICT}.get(argv[0], [])
+        if argv[0] in ("fit", "test"):
+            extra = AGENTS if "configs/trainer/agent.yaml" in argv else GAZE
+        assert main([*argv, *extra]) == 0, command
+    logs = workspace / "lightning_logs" / "paper"
+    assert (logs / "gaze" / "intention" / TABLE1_ROW).is_file()
+    assert (logs / "agents" / "dual" / "seed1" / TABLE2_ROW).is_file()
+    assert Path("reports/paper/table2.md").read_text().count("| dual |") == 1

@@ -1,0 +1,115 @@
+"""gazeattn.pipeline: stage expansion, placeholders, what a fit stage runs, skipping, resuming, overrides."""
+
+from __future__ import annotations
+
+import pytest
+
+from gazeattn.errors import GazeattnError
+from gazeattn.pipeline import Pipeline, Stage, demo
+from gazeattn.runs import DONE
+
+
+class Recorder:
+    """A stand-in for the `gazeattn` command: records each argv; `fit` writes a checkpoint into its run folder."""
+
+    def __init__(self, logs, fail: str | None = None):
+        self.logs, self.fail, self.calls = logs, fail, []
+
+    def __call__(self, argv: list[str]) -> int:
+        self.calls.append(argv)
+        if argv[0] == self.fail:
+            return 1
+        if argv[0] == "fit":
+            run = argv[argv.index("--trainer.logger.init_args.version") + 1]
+            (self.logs / run / "checkpoints").mkdir(parents=True, exist_ok=True)
+            (self.logs / run / "checkpoints" / "last.ckpt").write_text("weights")
+        return 0
+
+
+def _pipeline(tmp_path, **kwargs):
+    logs = tmp_path / "logs"
+    rec = Recorder(logs)
+    return Pipeline(logs, {"logs": str(logs), "data": "D", "report": "R"}, cli=rec, **kwargs), rec
+
+
+def test_foreach_is_a_product_and_zip_pairs_the_lists(tmp_path):
+    pipe, _ = _pipeline(tmp_path)
+    product = pipe.expand(Stage("s", run="x", foreach={"a": [1, 2], "b": ["p", "q"]}))
+    assert product == [{"a": 1, "b": "p"}, {"a": 1, "b": "q"}, {"a": 2, "b": "p"}, {"a": 2, "b": "q"}]
+    zipped = pipe.expand(Stage("s", run="x", foreach={"a": [1, 2], "b": ["p", "q"]}, zip=True))
+    assert zipped == [{"a": 1, "b": "p"}, {"a": 2, "b": "q"}]
+    assert pipe.expand(Stage("s", run="x")) == [{}]
+    with pytest.raises(GazeattnError, match="zip needs foreach lists of one length"):
+        pipe.expand(Stage("s", run="x", foreach={"a": [1, 2], "b": ["p"]}, zip=True))
+
+
+def test_placeholders_fill_roots_values_and_checkpoints(tmp_path):
+    pipe, _ = _pipeline(tmp_path)
+    ckpts = tmp_path / "logs" / "gaze" / "rgb" / "checkpoints"
+    ckpts.mkdir(parents=True)
+    (ckpts / "last.ckpt").write_text("")
+    assert pipe.fill("{data}/x/{branch}", {"branch": "rgb"}) == "D/x/rgb"
+    assert pipe.fill("{ckpt:gaze/rgb}", {}) == str(ckpts / "last.ckpt")
+    (ckpts / "epoch=0-step=4.ckpt").write_text("")  # the kept (best) checkpoint wins over last.ckpt
+    assert pipe.fill("{ckpt:gaze/rgb}", {}) == str(ckpts / "epoch=0-step=4.ckpt")
+
+
+def test_a_fit_stage_fits_with_its_configs_in_order_then_tests_and_marks_the_run(tmp_path):
+    pipe, rec = _pipeline(tmp_path)
+    stage = Stage("agents", fit=["t.yaml", "a/{agent}.yaml", "size.yaml"], run_name="agents/{agent}",
+                  args=["--data.init_args.root", "{data}/corl"], foreach={"agent": ["raw"]})
+    pipe.run_stage(stage)
+    fit, test = rec.calls
+    assert fit[:7] == ["fit", "--config", "t.yaml", "--config", "a/raw.yaml", "--config", "size.yaml"]
+    assert fit[fit.index("--trainer.logger.init_args.save_dir") + 1] == str(tmp_path)
+    assert fit[fit.index("--trainer.logger.init_args.name") + 1] == "logs"
+    assert fit[-2:] == ["--data.init_args.root", "D/corl"]
+    run = tmp_path / "logs" / "agents" / "raw"
+    assert test[0] == "test" and test[-2:] == ["--ckpt_path", str(run / "checkpoints" / "last.ckpt")]
+    assert (run / DONE).read_text() == f"{run / 'checkpoints' / 'last.ckpt'}\n"
+    pipe.run_stage(stage)  # complete: skipped
+    assert len(rec.calls) == 2
+
+
+def test_a_killed_fit_resumes_from_its_last_checkpoint(tmp_path):
+    pipe, rec = _pipeline(tmp_path)
+    (tmp_path / "logs" / "r" / "checkpoints").mkdir(parents=True)
+    (tmp_path / "logs" / "r" / "checkpoints" / "last.ckpt").write_text("half")  # no .done: killed mid-fit
+    pipe.run_stage(Stage("r", fit="c.yaml", test=False))
+    assert rec.calls[0][-2:] == ["--ckpt_path", "last"]
+    assert (tmp_path / "logs" / "r" / DONE).is_file()
+
+
+def test_a_command_stage_is_skipped_when_its_outputs_exist(tmp_path):
+    pipe, rec = _pipeline(tmp_path)
+    stage = Stage("synth", run="synth --out {data}", done=[str(tmp_path / "out")])
+    pipe.run_stage(stage)
+    assert rec.calls == [["synth", "--out", "D"]]
+    (tmp_path / "out").mkdir()
+    pipe.run_stage(stage)
+    assert len(rec.calls) == 1
+
+
+def test_overrides_are_appended_to_the_named_stage_alone(tmp_path):
+    pipe, rec = _pipeline(tmp_path, overrides={"synth": ["--frames", "3"], "fit": ["--trainer.max_steps", "1"]})
+    pipe.run_stage(Stage("synth", run="synth --out {data}"))
+    pipe.run_stage(Stage("fit", fit="c.yaml", test=False))
+    pipe.run_stage(Stage("other", run="report"))
+    assert rec.calls[0] == ["synth", "--out", "D", "--frames", "3"]
+    assert rec.calls[1][-2:] == ["--trainer.max_steps", "1"]
+    assert rec.calls[2] == ["report"]
+
+
+def test_a_failing_command_stops_the_pipeline_with_its_command_line(tmp_path):
+    logs = tmp_path / "logs"
+    pipe = Pipeline(logs, {"logs": str(logs), "data": "D", "report": "R"}, cli=Recorder(logs, fail="synth"))
+    with pytest.raises(GazeattnError, match=r"stage command failed \(exit 1\): gazeattn synth --out D"):
+        pipe.run_stage(Stage("synth", run="synth --out {data}"))
+
+
+def test_unknown_stage_names_are_refused(tmp_path):
+    stages = [Stage("synth", run="synth")]
+    with pytest.raises(GazeattnError, match="unknown stage 'agents'; stages: synth"):
+        demo(stages, logs=str(tmp_path / "l"), only=["agents"])
+    with pytest.raises(GazeattnError, match="unknown stage 'agentz'"):
+        demo(stages, logs=str(tmp_path / "l"), overrides={"agentz": ["--x"]})
