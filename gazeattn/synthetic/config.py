@@ -7,11 +7,11 @@ from dataclasses import dataclass, field
 from gazeattn.errors import GazeattnError
 from gazeattn.synthetic.render import CameraRig
 from gazeattn.synthetic.town import LAYOUTS
-from gazeattn.synthetic.weather import WEATHERS
+from gazeattn.synthetic.weather import TEST_WEATHERS, TRAIN_WEATHERS, WEATHERS
 
 __all__ = ["Mount", "Population", "RecordingSet", "RecordingSpec", "CilSet", "CilSpec", "SynthConfig"]
 
-ALL_WEATHERS = list(WEATHERS)
+ALL_WEATHERS = list(TRAIN_WEATHERS)  # the data's weathers; the test weathers stay out ("new weather" is honest)
 
 
 @dataclass
@@ -127,8 +127,11 @@ class SynthConfig:
             if not 0 < spec.fov < 180:
                 raise GazeattnError(f"{name}.fov: expected a value in (0, 180), got {spec.fov}")
             for w in spec.weathers:
+                if w in TEST_WEATHERS:
+                    raise GazeattnError(f"{name}.weathers: {w!r} is a test weather of the driving suite (its 'new "
+                                        f"weather' condition); train on {', '.join(TRAIN_WEATHERS)}")
                 if w not in WEATHERS:
-                    raise GazeattnError(f"{name}.weathers: unknown preset {w!r}; choose from {', '.join(WEATHERS)}")
+                    raise GazeattnError(f"{name}.weathers: unknown preset {w!r}; choose from {', '.join(TRAIN_WEATHERS)}")
             if not spec.weathers:
                 raise GazeattnError(f"{name}.weathers: give at least one preset")
             sets = spec.sets if name == "recordings" else [*spec.train, *spec.val]

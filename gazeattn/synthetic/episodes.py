@@ -9,24 +9,24 @@ from functools import lru_cache
 
 import numpy as np
 
+from gazeattn.synthetic.collisions import Contacts
 from gazeattn.synthetic.config import CilSpec, Mount, Population, RecordingSpec
+from gazeattn.synthetic.infractions import lane_shares
 from gazeattn.synthetic.observer import Glance, Observer
 from gazeattn.synthetic.render import Renderer, camera_pose
 from gazeattn.synthetic.route import STOP_BEFORE_NODE
-from gazeattn.synthetic.town import LANE, ROAD_HALF, Town, build_town
-from gazeattn.synthetic.weather import get_weather
+from gazeattn.synthetic.town import Town, build_town
+from gazeattn.synthetic.weather import Weather, get_weather
 from gazeattn.synthetic.world import Frame, World
 from gazeattn.synthetic.writers import CIL_COLUMNS, recording_row
 from gazeattn.vocab import COMMAND_TO_CIL_CODE, COMMANDS, LABELS
 
-__all__ = ["rng_for", "town", "RecordedFrame", "record_episode", "cil_targets", "cil_stream"]
+__all__ = ["rng_for", "town", "RecordedFrame", "record_episode", "cil_targets", "cil_stream", "CilCamera"]
 
 # share of recordings that begin waiting at a red light when a call does not say (`gazeattn synth` spreads
 # RecordingSpec.red_start evenly over each set): with short demo episodes this gives a share of 'traffic'
 # frames near the paper's (32.7%); the rest begin 15-60 m before an intersection
 RED_START = 0.3
-HALF_WIDTH = 0.95  # half the ego's width (m), for the lane and sidewalk intersection columns
-KERB_OFFSET = ROAD_HALF - LANE  # lane centre to the centre line on the left, and to the kerb on the right
 
 
 def rng_for(seed: int, key: str) -> np.random.Generator:
@@ -103,17 +103,20 @@ def recording_rows(frames: Iterator[RecordedFrame], fps: float) -> Iterator[tupl
                                       f.speed)
 
 
-def cil_targets(frame: Frame, t_ms: float) -> np.ndarray:
-    """(28,) CoRL2017 targets row of an expert frame at game time t_ms (see docs/formats.md)."""
+def cil_targets(frame: Frame, t_ms: float, collisions: np.ndarray | None = None) -> np.ndarray:
+    """(28,) CoRL2017 targets row of an expert frame at game time t_ms (see docs/formats.md).
+
+    collisions: (3,) the episode's accumulated collision intensities so far (other, pedestrian, vehicle).
+    """
     row = np.zeros(CIL_COLUMNS, dtype=np.float64)
     c, e = frame.clean, frame.executed
     row[0:3] = c.steer, c.throttle, c.brake
     row[5:8] = e.steer, e.throttle, e.brake
     row[8:10] = frame.pos
     row[10] = frame.speed * 3.6
-    if not frame.in_junction:  # share of the car's width over the centre line / over the kerb
-        row[14] = np.clip(frame.lateral + HALF_WIDTH - KERB_OFFSET, 0.0, 2 * HALF_WIDTH) / (2 * HALF_WIDTH)
-        row[15] = np.clip(-frame.lateral + HALF_WIDTH - KERB_OFFSET, 0.0, 2 * HALF_WIDTH) / (2 * HALF_WIDTH)
+    if collisions is not None:
+        row[11:14] = collisions
+    row[14:16] = lane_shares(frame.lateral, frame.in_junction)  # over the centre line / over a kerb
     row[16:18] = frame.acc
     row[19] = row[20] = t_ms
     row[21:23] = np.cos(frame.yaw), np.sin(frame.yaw)
@@ -122,13 +125,25 @@ def cil_targets(frame: Frame, t_ms: float) -> np.ndarray:
     return row
 
 
+class CilCamera:
+    """The CoRL2017 roof camera of a CilSpec: `rgb` and the gaze model's `rgb_hires`, from one pose."""
+
+    def __init__(self, tw: Town, spec: CilSpec, mount: Mount, weather: Weather):
+        self.lo = Renderer(tw, weather, mount.rig(spec.width, spec.height, spec.fov))
+        self.hi = Renderer(tw, weather, mount.rig(spec.hires_width, spec.hires_height, spec.fov))
+
+    def render(self, world: World, frame: Frame, rain: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """rgb (H, W, 3) and rgb_hires (Hh, Wh, 3) uint8 of the world at `frame` (rain streaks drawn from rain)."""
+        pose = self.lo.pose(frame.pos, frame.yaw)
+        dyn, states = world.dynamic_faces(self.lo.far), world.light_states()
+        return self.lo.render(pose, dyn, states, rng=rain), self.hi.render(pose, dyn, states, rng=rain)
+
+
 def cil_stream(key: str, town_name: str, spec: CilSpec, mount: Mount, pop: Population, seed: int,
                frames: int) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """`frames` consecutive CIL frames (rgb, rgb_hires, targets row): expert episodes driven to their end."""
     rng = rng_for(seed, f"cil/{key}")
     tw = town(town_name, seed)
-    rig, rig_hi = mount.rig(spec.width, spec.height, spec.fov), mount.rig(spec.hires_width, spec.hires_height,
-                                                                           spec.fov)
     dt = 1.0 / spec.fps
     done = 0
     while done < frames:
@@ -136,15 +151,13 @@ def cil_stream(key: str, town_name: str, spec: CilSpec, mount: Mount, pop: Popul
         route_m = float(rng.uniform(*spec.route_m))
         max_frames = int(route_m / 1.5 * spec.fps)  # an expert slower than 1.5 m/s on average is stuck
         world = _world(tw, rng, pop, route_m, spec.noise_rate, horizon_s=max_frames / spec.fps + 10.0)
-        lo, hi = Renderer(tw, weather, rig), Renderer(tw, weather, rig_hi)
+        camera, contacts = CilCamera(tw, spec, mount, weather), Contacts(world)
         rain = rng_for(seed, f"cil-rain/{key}/{done}")
         for k in range(max_frames):
             frame = world.observe(dt)
-            pose = lo.pose(frame.pos, frame.yaw)
-            dyn, states = world.dynamic_faces(lo.far), world.light_states()
-            img = lo.render(pose, dyn, states, rng=rain)
-            img_hi = hi.render(pose, dyn, states, rng=rain)
-            yield img, img_hi, cil_targets(frame, 1000.0 * k * dt)
+            contacts.update(world)
+            img, img_hi = camera.render(world, frame, rain)
+            yield img, img_hi, cil_targets(frame, 1000.0 * k * dt, contacts.intensity)
             done += 1
             if done >= frames or (world.ego.at_end and frame.speed < 0.05):
                 break

@@ -65,6 +65,12 @@ class Route:
                 break
         return COMMAND_INDEX["follow"]
 
+    def cut(self, s: float) -> Route:
+        """The route up to arc length s: its points to there and the junctions completely passed by then."""
+        keep = self.s <= s + 1e-9
+        return Route(self.points[keep], self.heading[keep], self.s[keep], self.curvature[keep],
+                     [j for j in self.junctions if j.s_exit <= self.s[keep][-1]])
+
     def next_junction(self, s: float) -> Junction | None:
         """The first junction whose curve has not yet been left at arc length s."""
         for j in self.junctions:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Weather", "WEATHERS", "get_weather"]
+__all__ = ["Weather", "WEATHERS", "TRAIN_WEATHERS", "TEST_WEATHERS", "get_weather"]
 
 
 @dataclass(frozen=True)
@@ -53,8 +53,15 @@ WEATHERS: dict[str, Weather] = {
         Weather("HardRainNoon", (95, 100, 110), (150, 155, 162), 55, 30, 0.62, 0.1, (0.9, 0.93, 1.0), 85, 1.0, 1.0),
         Weather("WetNoon", (70, 125, 210), (180, 205, 235), 60, 30, 0.55, 0.5, (0.98, 0.98, 1.0), 380, 0.0, 0.85),
         Weather("ClearSunset", (80, 100, 175), (250, 165, 105), 9, 200, 0.45, 0.65, (1.12, 0.9, 0.72), 300, 0.0, 0.0),
+        # CARLA's two test weathers of CoRL2017 (ids 4 and 14): only the driving suite's new-weather conditions
+        Weather("WetCloudyNoon", (135, 142, 155), (195, 198, 205), 60, 30, 0.75, 0.2, (0.95, 0.97, 1.0), 230, 0.0, 0.8),
+        Weather(
+            "SoftRainSunset", (105, 95, 125), (230, 165, 125), 10, 200, 0.55, 0.35, (1.08, 0.9, 0.8), 190, 0.25, 0.5
+        ),
     )
 }
+TEST_WEATHERS = ("WetCloudyNoon", "SoftRainSunset")  # held out of every training split
+TRAIN_WEATHERS = tuple(name for name in WEATHERS if name not in TEST_WEATHERS)
 
 
 def get_weather(name: str) -> Weather:

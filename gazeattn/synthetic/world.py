@@ -10,7 +10,7 @@ import numpy as np
 from gazeattn.synthetic.actors import LightSchedule, Pedestrians, Traffic, red_light_stop
 from gazeattn.synthetic.expert import PEDESTRIAN_GAP, VEHICLE_GAP, Controls, Expert, corridor_hit
 from gazeattn.synthetic.mesh import Faces, box_faces, concat_faces
-from gazeattn.synthetic.route import TURN_IN, plan_route
+from gazeattn.synthetic.route import TURN_IN, Route, plan_route
 from gazeattn.synthetic.town import Town
 from gazeattn.vocab import COMMAND_INDEX
 
@@ -55,18 +55,19 @@ class World:
 
     lead_in: if given, the ego starts that many metres before an intersection (short recordings then show
     junctions and lights); otherwise anywhere on a road. red_for: if given, that intersection's light is red
-    for the ego's approach for the first red_for seconds.
+    for the ego's approach for the first red_for seconds. route: drive this route (a start/goal pair of the
+    driving suite) instead of planning one; route_length and lead_in are then unused and draw nothing.
     """
 
     def __init__(self, town: Town, rng: np.random.Generator, route_length: float, vehicles: int, pedestrians: int,
                  noise_rate: float = 0.0, horizon_s: float = 600.0, lead_in: float | None = None,
-                 red_for: float | None = None):
+                 red_for: float | None = None, route: Route | None = None):
         self.town = town
         self.rng = rng
         self.t = 0.0
         self.lights = LightSchedule(town, rng)
         start = None
-        if lead_in is not None:  # start lead_in metres before an intersection with lights
+        if route is None and lead_in is not None:  # start lead_in metres before an intersection with lights
             for _ in range(100):
                 a, c = town.edges[rng.integers(len(town.edges))]
                 start = (a, c) if rng.random() < 0.5 else (c, a)
@@ -74,7 +75,8 @@ class World:
                     break
             span = float(np.linalg.norm(town.nodes[start[1]] - town.nodes[start[0]]))
             lead_in = min(max(span - lead_in, TURN_IN + 2.0), span - TURN_IN - 0.5)
-        self.route = plan_route(town, rng, route_length, start=start, start_offset=lead_in)
+        self.route = route if route is not None else plan_route(town, rng, route_length, start=start,
+                                                                start_offset=lead_in)
         if red_for is not None and self.route.junctions:  # the first light turns green in red_for seconds
             self.lights.hold_red(self.route.junctions[0].light, red_for)
         self.ego = Expert(self.route, rng, noise_rate)
@@ -122,13 +124,19 @@ class World:
             lateral=ego.lateral_error(), in_junction=j is not None and j.s_entry <= ego.s <= j.s_exit,
         )
 
-    def advance(self, dt: float) -> None:
-        """Simulate dt seconds in physics steps of at most SUBSTEP; the first uses the controls of `observe`."""
+    def advance(self, dt: float, controls: Controls | None = None) -> None:
+        """Simulate dt seconds in physics steps of at most SUBSTEP.
+
+        Without controls the expert drives: the first step uses the controls of `observe`, later ones its own
+        again. With controls (an agent's), they are held for all dt seconds, as CARLA holds a control.
+        """
         ego = self.ego
         n, h = _substeps(dt)
         for k in range(n):
             states = self.light_states()
-            if k:
+            if controls is not None:
+                self._executed = controls
+            elif k:
                 clean, _ = ego.control(self._stops(states))
                 self._executed, _ = ego.noisy(clean, h)
             ego.apply(self._executed, h)

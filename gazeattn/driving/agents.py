@@ -1,0 +1,75 @@
+"""Agents in the loop: each maps (observation, info) to CARLA's controls (steer, throttle, brake).
+
+ExpertAgent: the world's autopilot (info['expert']), the upper bound. BlindAgent: per-command mean
+controls, blind to the image and to speed, the lower bound (the means are Table II's blind_mean numbers:
+`gazeattn.reports.blind.command_means`, computed once there).
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from gazeattn.errors import GazeattnError
+from gazeattn.vocab import COMMAND_INDEX, COMMANDS
+
+__all__ = ["Agent", "ExpertAgent", "BlindAgent"]
+
+
+class Agent(Protocol):
+    """What the runner drives with: a name, `reset` at each episode's start and `act` at every step."""
+
+    name: str
+
+    def reset(self) -> None: ...
+
+    def act(self, obs: dict, info: dict) -> np.ndarray: ...
+
+
+class ExpertAgent:
+    """The expert's own controls for the current state (info['expert'])."""
+
+    name = "expert"
+
+    def reset(self) -> None:
+        """Nothing to reset."""
+
+    def act(self, obs: dict, info: dict) -> np.ndarray:
+        """(3,) float32 steer, throttle, brake."""
+        return np.asarray(info["expert"], dtype=np.float32)
+
+
+class BlindAgent:
+    """The mean (steer, throttle, brake) of each command, whatever the image and speed.
+
+    means: {command name: (steer, throttle, brake)}; commands left out drive as 'follow'.
+    """
+
+    name = "blind"
+
+    def __init__(self, means: dict[str, tuple[float, float, float]]):
+        for name, ctl in means.items():
+            if name not in COMMAND_INDEX:
+                raise GazeattnError(f"means: unknown command {name!r}; choose from {', '.join(COMMANDS)}")
+            if len(ctl) != 3:
+                raise GazeattnError(f"means.{name}: expected (steer, throttle, brake), got {ctl}")
+        if "follow" not in means:
+            raise GazeattnError("means: give at least the 'follow' controls")
+        self.table = np.array([means.get(c, means["follow"]) for c in COMMANDS], dtype=np.float32)  # (5, 3)
+
+    @classmethod
+    def from_table(cls, table: np.ndarray) -> BlindAgent:
+        """The agent of a (5, >= 3) table of mean (steer, throttle, brake, ...) rows in COMMANDS order, such as
+        `gazeattn.reports.blind.command_means(index)` of the training split."""
+        table = np.asarray(table, dtype=np.float64)
+        if table.ndim != 2 or table.shape[0] != len(COMMANDS) or table.shape[1] < 3:
+            raise GazeattnError(f"means: expected a ({len(COMMANDS)}, >= 3) table in COMMANDS order, got {table.shape}")
+        return cls({c: tuple(row[:3].tolist()) for c, row in zip(COMMANDS, table, strict=True)})
+
+    def reset(self) -> None:
+        """Nothing to reset."""
+
+    def act(self, obs: dict, info: dict) -> np.ndarray:
+        """(3,) float32 the current command's mean controls."""
+        return self.table[int(obs["command"])].copy()
