@@ -1,0 +1,136 @@
+"""The numeric precision and memory format a fit should use on the hardware it runs on (issue 14).
+
+bf16 mixed precision (`Trainer(precision="bf16-mixed")`) where the device computes bf16 natively: CPUs with
+AMX-BF16 or AVX512-BF16 (through oneDNN) and CUDA GPUs with native bf16 (Ampere and later; emulated
+bf16 does not count). Everywhere else "32-true": a CPU without native bf16 runs bf16 slower than fp32, so
+a user on an older machine must not get it. Channels-last only where it was measured to help
+(benchmarks/bench_agent_step.py, on a 2-core CPU with AMX-BF16): the gaze models' C3D convs (bf16 step
+2.3-2.6x fp32 in channels-last-3d, 1.4-1.6x without); not the agents, where it gained nothing consistent
+(demo width within 3%; paper width -12% to +10%; batch norm over 4 channels runs 3-4x slower in it).
+Unmeasured devices keep the default format.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import torch
+from torch import nn
+
+ModelKind = Literal["agent", "gaze"]
+BF16, FP32 = "bf16-mixed", "32-true"
+AUTO = "auto"  # the precision value that asks for this module's choice
+
+
+def _capabilities() -> dict[str, bool]:
+    """The CPU's feature flags as torch's cpuinfo reads them ({} where this torch cannot say)."""
+    get = getattr(torch.cpu, "get_capabilities", None)
+    try:
+        return dict(get()) if get is not None else {}
+    except RuntimeError:
+        return {}
+
+
+def _probe(helper: str) -> bool:
+    """A torch.cpu `_is_..._supported` helper (private, so absent in some torch versions: then False)."""
+    fn = getattr(torch.cpu, helper, None)
+    try:
+        return bool(fn()) if fn is not None else False
+    except RuntimeError:
+        return False
+
+
+def cpu_has_amx_bf16() -> bool:
+    """Whether the CPU has AMX-BF16 (cpuinfo's flag; else torch's AMX-tile helper: every AMX CPU has BF16)."""
+    caps = _capabilities()
+    return bool(caps["amx_bf16"]) if "amx_bf16" in caps else _probe("_is_amx_tile_supported")
+
+
+def cpu_has_avx512_bf16() -> bool:
+    """Whether the CPU has AVX512-BF16 (cpuinfo's flag, else torch's helper)."""
+    caps = _capabilities()
+    return bool(caps["avx512_bf16"]) if "avx512_bf16" in caps else _probe("_is_avx512_bf16_supported")
+
+
+def cpu_bf16_native() -> bool:
+    """Whether this CPU computes bf16 natively (AMX-BF16 or AVX512-BF16) and oneDNN is there to use it."""
+    return torch.backends.mkldnn.is_available() and (cpu_has_amx_bf16() or cpu_has_avx512_bf16())
+
+
+def cuda_bf16_native() -> bool:
+    """Whether the current CUDA device computes bf16 natively (not the emulation older GPUs report)."""
+    if not torch.cuda.is_available():
+        return False
+    try:
+        return bool(torch.cuda.is_bf16_supported(including_emulation=False))
+    except TypeError:  # torch < 2.3 has no emulation flag and reports native support only
+        return bool(torch.cuda.is_bf16_supported())
+
+
+def device_type(accelerator: str = AUTO) -> str:
+    """The device type ("cpu", "cuda", "mps", ...) a Lightning accelerator name resolves to on this machine."""
+    accelerator = accelerator.lower()
+    if accelerator in (AUTO, "gpu"):
+        if torch.cuda.is_available():
+            return "cuda"
+        mps = getattr(torch.backends, "mps", None)
+        if mps is not None and mps.is_available():
+            return "mps"
+        return "cpu" if accelerator == AUTO else "gpu"
+    return accelerator
+
+
+def bf16_native(accelerator: str = AUTO) -> bool:
+    """Whether the device of `accelerator` computes bf16 natively (cpu and cuda are probed; others: False)."""
+    kind = device_type(accelerator)
+    return cpu_bf16_native() if kind == "cpu" else cuda_bf16_native() if kind == "cuda" else False
+
+
+def precision_for(accelerator: str = AUTO) -> str:
+    """The Lightning precision string for `accelerator`: "bf16-mixed" where bf16 is native, else "32-true"."""
+    return BF16 if bf16_native(accelerator) else FP32
+
+
+def channels_last_for(accelerator: str = AUTO, model: ModelKind = "agent") -> bool:
+    """Whether to train `model` ("agent" or "gaze") channels-last: the gaze models on a CPU with native bf16."""
+    return model == "gaze" and device_type(accelerator) == "cpu" and cpu_bf16_native()
+
+
+@dataclass(frozen=True)
+class Choice:
+    """A fit's numerics: the Lightning precision string and whether the model goes channels-last."""
+
+    precision: str
+    channels_last: bool
+
+    def __str__(self) -> str:
+        return f"{self.precision}{' + channels-last' if self.channels_last else ''}"
+
+
+def choose(accelerator: str = AUTO, model: ModelKind = "agent") -> Choice:
+    """The precision and memory format for training `model` ("agent" or "gaze") on `accelerator`."""
+    if model not in ("agent", "gaze"):
+        raise ValueError(f"model: expected 'agent' or 'gaze', got {model!r}")
+    return Choice(precision_for(accelerator), channels_last_for(accelerator, model))
+
+
+def resolve_precision(requested: str | int | None, accelerator: str = AUTO) -> str | int:
+    """A Trainer precision: `precision_for(accelerator)` for None or "auto", anything else as given."""
+    if requested is None or (isinstance(requested, str) and requested.lower() == AUTO):
+        return precision_for(accelerator)
+    return requested
+
+
+def to_channels_last(module: nn.Module) -> nn.Module:
+    """Every Conv2d weight of `module` in channels-last, every Conv3d one in channels-last-3d (in place).
+
+    The inputs need no conversion: a convolution whose weight is channels-last gives channels-last
+    activations (checked on the CIL stack), which the following batch norm and ReLU keep.
+    """
+    for m in module.modules():
+        if isinstance(m, nn.Conv2d):
+            m.to(memory_format=torch.channels_last)
+        elif isinstance(m, nn.Conv3d):
+            m.to(memory_format=torch.channels_last_3d)
+    return module

@@ -1,0 +1,129 @@
+"""Image-blind reference predictors for Table II: what an agent scores without looking at a frame (issue 14).
+
+`blind_mean` outputs the mean training target (steer, throttle, brake, speed) of each command; a command the
+training split never shows gets the mean of all training targets. `blind_speed` is the same with the speed
+output copied from the speed input (the agents are given the speed they predict, so its speed error is 0).
+Both are scored on the test split with the agents' metrics (`TaskWeightedMSE` / `TaskWeightedMAE`, the
+Codevilla weights), into rows shaped like `AgentTask`'s Table II rows, plus `town` and `frames`.
+
+Per town: real CoRL2017 files carry no town, and neither do the synthetic ones today (`gazeattn synth`
+writes the towns of `cil.val` into consecutive file numbers, in the config's order, and stores no
+attribute). So the town of a test file comes from a given mapping of file-name patterns to towns
+(`towns_in_order` builds it from a synth config's `[(town, files), ...]`), else from an HDF5 attribute
+`town` on the file where one is stored; without either, only the whole split is scored.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from gazeattn.data.cil_hdf5 import CILIndex, index_split, open_h5
+from gazeattn.errors import DataError
+from gazeattn.metrics.control import CODEVILLA_WEIGHTS, TASKS, TaskWeightedMAE, TaskWeightedMSE
+from gazeattn.vocab import COMMANDS
+
+BLIND_AGENTS = ("blind_mean", "blind_speed")
+ALL_TOWNS = "all"
+TOWN_ATTR = "town"
+SPEED = TASKS.index("speed")
+
+
+def command_means(index: CILIndex) -> np.ndarray:
+    """(5, 4) mean target of the valid rows of each command; the overall mean where a command has none."""
+    target, command = index.target[index.valid].astype(np.float64), index.command[index.valid]
+    if len(target) == 0:
+        raise DataError(index.root, "no valid training frames to average")
+    means = np.repeat(target.mean(axis=0, keepdims=True), len(COMMANDS), axis=0)
+    for c in np.unique(command):
+        means[c] = target[command == c].mean(axis=0)
+    return means.astype(np.float32)
+
+
+def predict(means: np.ndarray, command: np.ndarray, speed: np.ndarray | None = None) -> np.ndarray:
+    """(N, 4) predictions: the (5, 4) `means` row of each (N,) command, the speed from `speed` (N,) when given."""
+    preds = means[command].copy()
+    if speed is not None:
+        preds[:, SPEED] = speed
+    return preds
+
+
+def score(preds: np.ndarray, target: np.ndarray, weights: Sequence[float] = CODEVILLA_WEIGHTS) -> dict[str, float]:
+    """{mse, mae, mse_<task>, mae_<task>} of (N, 4) predictions against (N, 4) targets, as AgentTask computes them."""
+    out: dict[str, float] = {}
+    p, t = torch.from_numpy(np.ascontiguousarray(preds)), torch.from_numpy(np.ascontiguousarray(target))
+    for kind, cls in (("mse", TaskWeightedMSE), ("mae", TaskWeightedMAE)):
+        metric = cls(tuple(weights))
+        metric.update(p, t)
+        out[kind] = float(metric.compute())
+        out.update({f"{kind}_{task}": float(v) for task, v in metric.compute_per_task().items()})
+    return out
+
+
+def towns_in_order(sets: Sequence[tuple[str, int]], first_number: int = 0) -> dict[str, str]:
+    """{file name: town} for consecutive `data_XXXXX.h5` files driven in each (town, files) set, in order."""
+    names: dict[str, str] = {}
+    number = first_number
+    for town, files in sets:
+        for _ in range(files):
+            names[f"data_{number:05d}.h5"] = town
+            number += 1
+    return names
+
+
+def file_towns(files: Sequence[Path], towns: Mapping[str, str] | None = None) -> list[str | None]:
+    """The town of each file: the first `towns` pattern (fnmatch on the name) it matches, else its HDF5 `town`
+    attribute, else None; with `towns` given, a file that matches no pattern is a DataError."""
+    out: list[str | None] = []
+    for path in files:
+        if towns is not None:
+            town = next((t for pattern, t in towns.items() if fnmatch.fnmatchcase(path.name, pattern)), None)
+            if town is None:
+                raise DataError(path, f"matches none of the town patterns {sorted(towns)}")
+        else:
+            with open_h5(path) as f:
+                value = f.attrs.get(TOWN_ATTR)
+            town = value.decode() if isinstance(value, bytes) else None if value is None else str(value)
+        out.append(town)
+    return out
+
+
+def _groups(index: CILIndex, towns: Mapping[str, str] | None) -> dict[str, np.ndarray]:
+    """{"all" or a town: (M,) global indices of its valid rows}; towns only when every file has one."""
+    valid = np.flatnonzero(index.valid)
+    groups = {ALL_TOWNS: valid}
+    per_file = file_towns(index.files, towns)
+    if all(t is not None for t in per_file):
+        row_town = np.array(per_file, dtype=object)[index.file[valid]]
+        for town in sorted(set(per_file)):
+            groups[town] = valid[row_town == town]
+    return groups
+
+
+def blind_rows(
+    root: str | os.PathLike,
+    train_split: str = "SeqTrain",
+    test_split: str = "SeqVal",
+    speed_factor: float = 25.0,
+    towns: Mapping[str, str] | None = None,
+    weights: Sequence[float] = CODEVILLA_WEIGHTS,
+) -> list[dict[str, object]]:
+    """Table II rows of both blind predictors (fit on `train_split`, scored on `test_split`): one per predictor
+    and group (town "all", then each town), with agent, seed "", step 0, town, frames and the metrics."""
+    root = Path(root)
+    means = command_means(index_split(root / train_split, speed_factor=speed_factor))
+    test = index_split(root / test_split, speed_factor=speed_factor)
+    rows: list[dict[str, object]] = []
+    for agent in BLIND_AGENTS:
+        preds = predict(means, test.command, test.speed if agent == "blind_speed" else None)
+        for town, rows_of in _groups(test, towns).items():
+            if len(rows_of) == 0:
+                continue
+            rows.append({"agent": agent, "seed": "", "step": 0, "town": town, "frames": len(rows_of),
+                         **score(preds[rows_of], test.target[rows_of], weights)})
+    return rows
