@@ -52,10 +52,18 @@ def lightning_main(args: list[str] | None = None, run: bool = True):
     import gazeattn.data  # noqa: F401
     import gazeattn.models  # noqa: F401
     import gazeattn.tasks  # noqa: F401
+    from gazeattn.precision import precision_for
 
     class GazeattnCLI(LightningCLI):
         def add_arguments_to_parser(self, parser) -> None:  # called for each subcommand's parser
             _count_first(parser)
+
+        def before_instantiate_classes(self) -> None:
+            """An unset trainer precision becomes the machine's (gazeattn.precision): bf16-mixed where the device
+            computes bf16 natively, 32-true elsewhere; `--trainer.precision 32-true` still wins."""
+            config = self.config[self.subcommand] if self.subcommand else self.config
+            if config.trainer.precision is None and isinstance(config.trainer.accelerator, str):
+                config.trainer.precision = precision_for(config.trainer.accelerator)
 
     return GazeattnCLI(
         LightningModule,

@@ -52,7 +52,8 @@ TABLE1_FIELDS = tuple(name for name, _ in TABLE1_COLUMNS)
 TABLE1_COUNTS = ("frames", "driving_frames")
 # Table II row: the agent, its seed and trained steps, the task-weighted errors and the per-task ones
 TABLE2_METRICS = ("mse", "mae", *(f"{k}_{t}" for k in ("mse", "mae") for t in TASKS))
-TABLE2_FIELDS = ("agent", "seed", "step", *TABLE2_METRICS)
+TABLE2_FIELDS = ("agent", "seed", "step", "town", *TABLE2_METRICS)
+ALL_TOWNS = "all"  # the town of a Table II row over the whole test split
 
 
 # --- checkpoints of a run ---------------------------------------------------------------------------------
@@ -167,16 +168,19 @@ def _fmt(value: object) -> str:
     return f"{value:.4f}" if isinstance(value, float) else str(value)
 
 
-def write_table2_row(folder: str | Path, row: Mapping[str, object]) -> Path:
-    """Write one run's row (agent, seed, step, mse, mae, per-task errors) as `table2_row.csv` and `.md`."""
+def write_table2_row(folder: str | Path, rows: Mapping[str, object] | Sequence[Mapping[str, object]]) -> Path:
+    """Write one run's rows (agent, seed, step, town, mse, mae, per-task errors: the whole test split, town
+    "all", then one per town where known) as `table2_row.csv` and `.md`."""
     folder = Path(folder)
+    rows = [rows] if isinstance(rows, Mapping) else list(rows)
     with atomic_path(folder / TABLE2_ROW) as tmp, open(tmp, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=TABLE2_FIELDS)
         writer.writeheader()
-        writer.writerow({k: row.get(k, "") for k in TABLE2_FIELDS})
-    head = ("agent", "seed", "step", "mse", "mae")
+        writer.writerows({k: row.get(k, ALL_TOWNS if k == "town" else "") for k in TABLE2_FIELDS} for row in rows)
+    head = ("agent", "seed", "step", "town", "mse", "mae")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
-             "| " + " | ".join(_fmt(row.get(k, "")) for k in head) + " |"]
+             *("| " + " | ".join(_fmt(row.get(k, ALL_TOWNS if k == "town" else "")) for k in head) + " |"
+               for row in rows)]
     with atomic_path(folder / "table2_row.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")
     return folder / TABLE2_ROW
@@ -191,7 +195,8 @@ def read_table2_rows(path: Path) -> list[dict[str, object]]:
         for field in ("agent", "seed", "mse", "mae"):
             if field not in row:
                 raise DataError(path, f"missing column {field!r}")
-        parsed: dict[str, object] = {"agent": row["agent"], "seed": row["seed"], "step": row.get("step", "")}
+        parsed: dict[str, object] = {"agent": row["agent"], "seed": row["seed"], "step": row.get("step", ""),
+                                     "town": row.get("town") or ALL_TOWNS}
         for field in TABLE2_METRICS:
             try:
                 parsed[field] = float(row.get(field) or "nan")

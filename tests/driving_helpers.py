@@ -46,8 +46,10 @@ def write_cil_split(
     seed: int = 0,
     hires: tuple[int, int] | None = None,
     first_number: int = 0,
+    towns: list[str] | None = None,
 ) -> list[Path]:
-    """Write `n_files` data_XXXXX.h5 files of `rows` frames, episodes of `episode_rows` frames across files."""
+    """Write `n_files` data_XXXXX.h5 files of `rows` frames, episodes of `episode_rows` frames across files;
+    `towns`: each file's `town` attribute (as the synthetic world writes it)."""
     rng = np.random.default_rng(seed)
     folder.mkdir(parents=True, exist_ok=True)
     total = n_files * rows
@@ -63,14 +65,17 @@ def write_cil_split(
             f["targets"] = targets[sl]
             if hires is not None:
                 f["rgb_hires"] = image_for(targets[sl, 0], rng, hires)
+            if towns is not None:
+                f.attrs["town"] = towns[k]
         paths.append(path)
     return paths
 
 
-def write_cil_root(root: Path, train_files: int = 3, val_files: int = 2, rows: int = 20, **kw) -> Path:
-    """A CIL root with SeqTrain/ and SeqVal/ folders; returns root."""
+def write_cil_root(root: Path, train_files: int = 3, val_files: int = 2, rows: int = 20,
+                   val_towns: list[str] | None = None, **kw) -> Path:
+    """A CIL root with SeqTrain/ and SeqVal/ folders (val_towns: the SeqVal files' towns); returns root."""
     write_cil_split(root / "SeqTrain", train_files, rows, seed=1, **kw)
-    write_cil_split(root / "SeqVal", val_files, rows, seed=2, **kw)
+    write_cil_split(root / "SeqVal", val_files, rows, seed=2, towns=val_towns, **kw)
     return root
 
 

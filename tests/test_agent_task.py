@@ -144,3 +144,22 @@ def test_converting_on_the_device_trains_as_converting_in_the_loader(tmp_path):
         assert main(["fit", *args, "--seed_everything", "7"]) == 0
         curves[convert_on] = _read(logs / "demo" / "agents" / "dual" / "seed1" / "val_curve.csv")
     assert len(curves["device"]) == 2 and curves["device"] == curves["loader"]
+
+
+def test_test_rows_per_town_add_up_to_the_whole_split(tmp_path):
+    """With towns on the test files, `gazeattn test` writes the whole split's row and one per town; the
+    per-town errors, weighted by their frames, give the whole split's (a mean over rows); Table II lists them."""
+    root = write_cil_root(tmp_path / "cil", train_files=2, val_files=3, rows=12, val_towns=["Town01", "Town02", "Town02"])
+    logs = tmp_path / "logs"
+    args = _cli_args("raw", root, logs)
+    assert main(["fit", *args, "--seed_everything", "7"]) == 0
+    run = logs / "demo" / "agents" / "raw" / "seed1"
+    assert main(["test", *args, "--ckpt_path", str(run / "checkpoints" / "last.ckpt")]) == 0
+    rows = {r["town"]: r for r in _read(run / "table2_row.csv")}
+    assert list(rows) == ["all", "Town01", "Town02"]
+    for key in ("mse", "mae", "mae_steer"):  # Town01 holds 12 test frames, Town02 24
+        whole = (12 * float(rows["Town01"][key]) + 24 * float(rows["Town02"][key])) / 36
+        assert float(rows["all"][key]) == pytest.approx(whole, rel=1e-5)
+    text = table2([logs], out=tmp_path / "t2.md", cil_root=root)
+    assert "| blind_mean | 1 |" in text and "MAE / blind" in text and "Per town" in text
+    assert f"{float(rows['Town02']['mae']):.4f} ± 0.0000" in text.split("Per town")[1]

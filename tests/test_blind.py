@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from driving_helpers import frame_targets, image_for, write_cil_root
 
-from gazeattn.data.cil_hdf5 import index_split
+from gazeattn.data.cil_hdf5 import file_towns, index_split
 from gazeattn.errors import DataError
 from gazeattn.metrics.control import TASKS
-from gazeattn.reports.blind import blind_rows, command_means, file_towns, predict, towns_in_order
+from gazeattn.reports.blind import blind_rows, command_means, predict, towns_in_order
 
 FOLLOW, LEFT, RIGHT, STRAIGHT, NONE = 2.0, 3.0, 4.0, 5.0, 0.0  # CoRL2017 command codes
 NAN = float("nan")

@@ -84,7 +84,7 @@ def test_model_batch_needs_its_maps(root):
         to_model_batch(batch, "hard")
     with pytest.raises(ValueError, match="'baseline' needs the mean fixation map"):
         to_model_batch(batch, "baseline")
-    with pytest.raises(ValueError, match="input: expected raw, hard"):
+    with pytest.raises(ValueError, match="input: expected one of raw, hard"):
         to_model_batch(batch, "masked")
 
 
@@ -194,7 +194,7 @@ def mixed_root(tmp_path):
     return root
 
 
-@pytest.mark.parametrize("input", ["raw", "hard", "soft", "baseline", "dual"])
+@pytest.mark.parametrize("input", ["raw", "hard", "soft", "baseline", "dual", "dual_raw"])
 def test_batched_fetch_gives_the_per_item_batches(mixed_root, input):
     dm = DrivingDataModule(str(mixed_root), input=input, lam=0.3, batch_size=8, num_workers=0)
     with pytest.warns(UserWarning, match="3 frames with NaN targets skipped"):
@@ -225,13 +225,17 @@ def test_batched_fetch_gives_the_per_item_batches(mixed_root, input):
     # the frames and masks frame by frame, as the loader computed them before batching: bit for bit
     frames = [s["image"].astype(np.float32) * np.float32(1 / 255) for s in singles]
     masked = {"raw": lambda f, s: f, "hard": lambda f, s: masks.hard(f, s["attention"]),
-              "soft": lambda f, s: masks.soft(f, s["attention"], 0.3), "dual": lambda f, s: f,
+              "soft": lambda f, s: masks.soft(f, s["attention"], 0.3), "dual": lambda f, s: f, "dual_raw": lambda f, s: f,
               "baseline": lambda f, s: masks.baseline(f, dm.mean_map())}[input]
     want = np.stack([masked(f, s) for f, s in zip(frames, singles, strict=True)])
     assert torch.equal(batched["image"], torch.from_numpy(want).permute(0, 3, 1, 2))
     if input == "dual":
         want = np.stack([masks.hard(f, s["attention"]) for f, s in zip(frames, singles, strict=True)])
         assert torch.equal(batched["image_masked"], torch.from_numpy(want).permute(0, 3, 1, 2))
+    if input == "dual_raw":  # the capacity control: the raw frames on both stacks, no attention read
+        assert "attention" not in fetched.arrays
+        assert torch.equal(batched["image_masked"], batched["image"])
+        assert torch.equal(in_loader["image_masked"], in_loader["image"])
 
 
 def test_loaders_use_the_batched_fetch_in_their_order(mixed_root, monkeypatch):

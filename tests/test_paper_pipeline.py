@@ -50,7 +50,7 @@ def test_the_paper_pipeline_runs_as_written(workspace):
     for run in GAZE_RUNS:
         assert (logs / "gaze" / run / TABLE1_ROW).is_file(), run  # each tested run's row in its own folder
     assert sorted(p.parent.relative_to(logs).as_posix() for p in logs.glob("agents/*/*/" + TABLE2_ROW)) == [
-        f"agents/{a}/seed{s}" for a in ("baseline", "dual", "hard", "raw", "soft") for s in (1, 2, 3)]
+        f"agents/{a}/seed{s}" for a in ("baseline", "dual", "dual_raw", "hard", "raw", "soft") for s in (1, 2, 3)]
     attention = workspace / "data" / "paper" / "corl2017" / "attention"
     assert len(list(attention.glob("Seq*/data_*.h5"))) == 4
     report = (workspace / "reports" / "paper" / "report.md").read_text()

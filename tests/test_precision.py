@@ -128,3 +128,20 @@ def test_channels_last_3d_for_the_gaze_convs():
     to_channels_last(net)
     assert net[0].weight.is_contiguous(memory_format=torch.channels_last_3d)
     assert net[1].weight.is_contiguous(memory_format=torch.channels_last)
+
+
+@pytest.mark.parametrize(("native", "flag", "expected"), [(True, [], "bf16-mixed"), (False, [], "32-true"),
+                                                          (True, ["--trainer.precision", "32-true"], "32-true")])
+def test_the_cli_gives_an_unset_precision_the_machines_choice(tmp_path, monkeypatch, native, flag, expected):
+    """`gazeattn fit` without --trainer.precision trains in bf16 where the CPU computes it natively, in fp32
+    elsewhere; an explicit precision is kept."""
+    from config_helpers import fit_configs
+    from driving_helpers import write_cil_root
+
+    from gazeattn.cli import lightning_main
+
+    monkeypatch.setattr(precision, "cpu_bf16_native", lambda: native)
+    root = write_cil_root(tmp_path / "cil", train_files=1, val_files=1, rows=8)
+    args = [*fit_configs("agents/raw/seed1"), "--data.init_args.root", str(root), "--trainer.logger", "false", *flag]
+    cli = lightning_main(args, run=False)
+    assert cli.trainer.precision == expected

@@ -12,6 +12,7 @@ from driving_helpers import write_attention, write_cil_root, write_mean_map
 from gazeattn.callbacks.test_examples import SaliencyTestExamples
 from gazeattn.errors import DataError
 from gazeattn.reports import report as report_module
+from gazeattn.reports.blind import blind_rows
 from gazeattn.reports.figures import overlay
 from gazeattn.runs import CURVE as CURVE_FILE
 from gazeattn.runs import EXAMPLES as EXAMPLES_FILE
@@ -19,7 +20,7 @@ from gazeattn.runs import write_table1_row, write_table2_row
 
 GAZE = {"gaze/mean": ("Mean fixation map", 1.30, 0.50), "gaze/plain": ("DR(eye)VE", 1.00, 0.60),
         "gaze/ib": ("Intention-Branched DR(eye)VE", 0.90, 0.65)}
-AGENT_MAE = {"raw": 0.020, "dual": 0.015}
+AGENT_MAE = {"raw": 0.020, "dual": 0.015, "dual_raw": 0.019}
 
 
 def _runs(logs: Path) -> None:
@@ -62,7 +63,7 @@ def test_report_writes_tables_figures_and_checks_the_claims(tmp_path):
     write_attention(cil, "SeqVal")
     write_mean_map(cil)
     _examples_callback_output(logs / "gaze/ib")
-    path = report_module.report(gaze_runs=list(GAZE), agents=["raw", "dual"], seeds=[1, 2], logs=logs,
+    path = report_module.report(gaze_runs=list(GAZE), agents=["raw", "dual", "dual_raw"], seeds=[1, 2], logs=logs,
                                 out=tmp_path / "out", examples_run="gaze/ib", cil_root=cil, mask_frame=25)
     text = path.read_text()
     for name in ("fig4_masks.png", "fig5_predictions.png", "fig7_test_mae.png", "table1.md", "table2.csv"):
@@ -75,6 +76,12 @@ def test_report_writes_tables_figures_and_checks_the_claims(tmp_path):
     assert ("Intention-branched vs the mean fixation map (driving frames): KLD 0.800 vs 1.200, CC 0.700 vs 0.550: "
             "beating the mean map holds") in text
     assert report_module.read_curve(logs / "agents/raw/seed1", "mae") == [(10, 0.05), (20, 0.021)]
+    blind = next(r for r in blind_rows(cil) if r["agent"] == "blind_mean" and r["town"] == "all")
+    assert f"dual: test MAE 0.0165, {0.0165 / blind['mae']:.2f}x the image-blind predictor's ({blind['mae']:.4f}" in text
+    assert "| blind_mean | 1 |" in text and "| blind_speed | 1 |" in text  # Table II's floor
+    # dual 0.0165 +- 0.0007 vs its capacity control 0.0205: the gain over raw survives the control
+    assert ("Capacity control: dual 0.0165 vs dual_raw (the same net, raw frames on both stacks) 0.0205 vs raw "
+            "0.0215: the dual agent's gain over raw survives the control") in text
 
 
 def test_report_names_a_missing_run(tmp_path):

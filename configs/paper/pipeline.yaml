@@ -45,6 +45,6 @@ stages:
     fit: [configs/trainer/agent.yaml, configs/data/driving.yaml, "configs/agents/{agent}.yaml", configs/paper/agents.yaml]
     run_name: agents/{agent}/seed{seed}
     args: [--seed_everything, "{seed}", --data.init_args.root, "{data}/corl2017"]
-    foreach: {agent: [raw, hard, soft, baseline, dual], seed: [1, 2, 3]}
+    foreach: {agent: [raw, hard, soft, baseline, dual, dual_raw], seed: [1, 2, 3]}
   - name: report
     run: report --config configs/paper/report.yaml --logs {logs} --out {report} --cil_root {data}/corl2017

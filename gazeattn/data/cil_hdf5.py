@@ -9,10 +9,11 @@ reopened after a fork).
 
 from __future__ import annotations
 
+import fnmatch
 import os
 import re
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -100,6 +101,27 @@ def episode_starts(game_time: np.ndarray, position: np.ndarray, gap_factor: floa
     step = np.linalg.norm(np.diff(pos, axis=0), axis=1)
     start[1:] |= np.isfinite(step) & (step > max_jump)
     return start
+
+
+TOWN_ATTR = "town"  # optional file attribute: the town a file was driven in (the synthetic world writes it)
+
+
+def file_towns(files: Sequence[Path], towns: Mapping[str, str] | None = None) -> list[str | None]:
+    """The town of each CIL file: the first `towns` pattern (fnmatch on the file name) it matches, else its
+    `town` attribute, else None (the released CoRL2017 files carry none: give `towns` for them); with `towns`
+    given, a file that matches no pattern is a DataError naming it."""
+    out: list[str | None] = []
+    for path in files:
+        if towns:
+            town = next((t for pattern, t in towns.items() if fnmatch.fnmatchcase(path.name, pattern)), None)
+            if town is None:
+                raise DataError(path, f"matches none of the town patterns {sorted(towns)}")
+        else:
+            with open_h5(path) as f:
+                value = f.attrs.get(TOWN_ATTR)
+            town = value.decode() if isinstance(value, bytes) else None if value is None else str(value)
+        out.append(town)
+    return out
 
 
 @dataclass

@@ -29,9 +29,10 @@ from torch import Tensor
 from gazeattn import masks
 from gazeattn.data.shared_memory import FloatBatch, shared_tensors
 
-Input = Literal["raw", "hard", "soft", "baseline", "dual"]
+Input = Literal["raw", "hard", "soft", "baseline", "dual", "dual_raw"]
 INPUTS = get_args(Input)
 ATTENTION_INPUTS = ("hard", "soft", "dual")  # the inputs masked with the predicted attention maps
+UNMASKED_INPUTS = ("raw", "dual_raw")  # dual_raw: the dual-branch net with the raw frame on both stacks (capacity control)
 SCALE = np.float32(1.0 / 255.0)  # uint8 frames to [0, 1]
 IMAGE_KEYS = ("image",)  # (B, H, W, 3) uint8 arrays, delivered as (B, 3, H, W) channels-last views
 CHUNK = 2  # frames converted and masked together in the loader: with their temporaries they stay in the L2 cache
@@ -74,7 +75,7 @@ def frames_to_float(image: Tensor) -> Tensor:
 def check_input(input: str, attention: object = True, mean_map: object = True) -> None:
     """ValueError unless `input` is one of INPUTS and has what it masks with (attention maps, the mean map G)."""
     if input not in INPUTS:
-        raise ValueError(f"input: expected raw, hard, soft, baseline or dual, got {input!r}")
+        raise ValueError(f"input: expected one of {', '.join(INPUTS)}, got {input!r}")
     if input in ATTENTION_INPUTS and attention is None:
         raise ValueError(f"input: {input!r} needs the batch's attention maps")
     if input == "baseline" and mean_map is None:
@@ -83,23 +84,23 @@ def check_input(input: str, attention: object = True, mean_map: object = True) -
 
 def mask_frames(input: Input, frames, attention, lam: float, mean_map, out):
     """The masked frames an input sees, written into `out` (the frames themselves for in place): hard (dual's
-    second stack too), soft with `lam`, baseline with the mean map G; raw frames are copied. Float frames in
-    [0, 1], NumPy (B, H, W, C) or torch (B, C, H, W) with (B, H, W) maps, by `gazeattn.masks`."""
+    second stack too), soft with `lam`, baseline with the mean map G. Float frames in [0, 1], NumPy
+    (B, H, W, C) or torch (B, C, H, W) with (B, H, W) maps, by `gazeattn.masks`."""
     if input == "baseline":
         return masks.baseline(frames, mean_map, out=out)
     if input == "soft":
         return masks.soft(frames, attention, lam, out=out)
     if input in ("hard", "dual"):
         return masks.hard(frames, attention, out=out)
-    out[...] = frames
-    return out
+    raise ValueError(f"input: {input!r} sees no masked frames")
 
 
 def to_model_batch(batch: dict[str, Tensor], input: Input = "raw", lam: float = 0.5,
                    mean_map: Tensor | None = None) -> dict[str, Tensor]:
     """The agents' batch (docs/design.md) of a loader batch, on the batch's device: `image` float in [0, 1],
     masked as `input` says (hard, soft with `lam`, baseline with the mean map G (H, W)); `dual` adds the hard
-    mask as `image_masked` and keeps `image` raw. `attention` is used up. The values are those of
+    mask as `image_masked` and keeps `image` raw; `dual_raw` gives the raw frames as both (one tensor).
+    `attention` is used up. The values are those of
     `gazeattn.masks` on the float frames, bit for bit."""
     batch = dict(batch)
     attention = batch.pop("attention", None)
@@ -110,6 +111,8 @@ def to_model_batch(batch: dict[str, Tensor], input: Input = "raw", lam: float = 
     if input == "dual":
         batch["image"], batch["image_masked"] = frames, mask_frames(input, frames, attention, lam, mean_map,
                                                                      torch.empty_like(frames))
+    elif input == "dual_raw":
+        batch["image"] = batch["image_masked"] = frames
     else:
         batch["image"] = frames if input == "raw" else mask_frames(input, frames, attention, lam, mean_map, frames)
     return batch
@@ -134,7 +137,7 @@ class ModelBatchCollate:
         for a, b in [(start, min(start + CHUNK, len(images))) for start in range(0, len(images), CHUNK)]:
             frames = raw.rows(a, b)
             np.multiply(images[a:b], SCALE, out=frames, dtype=np.float32)
-            if self.input != "raw":
+            if self.input not in UNMASKED_INPUTS:
                 rows = attention[a:b] if attention is not None else None
                 mask_frames(self.input, frames, rows, self.lam, self.mean_map, masked.rows(a, b))
             raw.done(a, b)
@@ -143,4 +146,6 @@ class ModelBatchCollate:
         batch = {"image": raw.tensor().permute(0, 3, 1, 2), **rest}
         if self.input == "dual":
             batch["image_masked"] = masked.tensor().permute(0, 3, 1, 2)
+        elif self.input == "dual_raw":
+            batch["image_masked"] = batch["image"]
         return batch

@@ -2,7 +2,8 @@
 
 `input` picks what the agent sees (the paper's five agents): `raw`; `hard` (I * F), `soft`
 (lam * I + (1 - lam) * I * F), `baseline` (I * G, G the gaze training set's mean fixation map), all by
-`gazeattn.masks`; `dual` gives both `image` (raw) and `image_masked` (hard). The attention sidecars
+`gazeattn.masks`; `dual` gives both `image` (raw) and `image_masked` (hard), `dual_raw` the raw frame as both
+(the capacity control of the dual-branch agent). The attention sidecars
 (docs/attention.md) are read lazily like the frames. `convert_on` says where the frames become float and get
 masked: `device` (the loaders deliver the stored bytes, uint8 frames and maps, and `on_after_batch_transfer`
 converts and masks them on the training device), `loader` (in the workers), `auto` (device on an
@@ -20,7 +21,7 @@ import torch
 from lightning.pytorch import LightningDataModule
 from torch.utils.data import DataLoader, Dataset
 
-from gazeattn.data.cil_hdf5 import CILFrames, CILIndex, index_split
+from gazeattn.data.cil_hdf5 import CILFrames, CILIndex, file_towns, index_split
 from gazeattn.data.driving_batch import (
     ATTENTION_INPUTS,
     Input,
@@ -41,17 +42,24 @@ ConvertOn = Literal["auto", "device", "loader"]
 class DrivingDataset(Dataset):
     """Driving samples of the valid rows of an index, as NumPy arrays: {image (88, 200, 3) uint8 (the raw,
     possibly augmented frame), attention (88, 200) for hard/soft/dual, speed (1,) float32, command () int64,
-    target (4,) float32}. Key k is the sample `k % len` (an EpochSampler key), augmented from k.
+    target (4,) float32, and town () int64 (an index into `town_names`) where the files' towns are known}.
+    Key k is the sample `k % len` (an EpochSampler key), augmented from k.
     `__getitems__` reads a whole batch at once (the DataLoader's batched fetch) into a `SampleBatch` of the
     same values; `collate` batches either (the loader batch, masks not applied yet)."""
 
     def __init__(self, index: CILIndex, input: Input = "raw", attention: AttentionMaps | None = None,
-                 augment: Photometric | None = None) -> None:
+                 augment: Photometric | None = None, file_town: Sequence[str | None] | None = None) -> None:
+        """file_town: the town of each of the index's files (gazeattn.data.cil_hdf5.file_towns); samples carry
+        a town only when every file has one."""
         if input in ATTENTION_INPUTS and attention is None:
             raise ValueError(f"input: {input!r} needs attention maps")
         self.index, self.input = index, input
         self.frames, self.attention, self.augment = CILFrames(index), attention, augment
         self.items = np.flatnonzero(index.valid)
+        known = file_town is not None and len(file_town) > 0 and all(t is not None for t in file_town)
+        self.town_names: list[str] = sorted(set(file_town)) if known else []
+        self.town = (np.array([self.town_names.index(t) for t in file_town], np.int64)[index.file]
+                     if known else None)  # (N,) town of every index row
 
     def __len__(self) -> int:
         return len(self.items)
@@ -63,6 +71,8 @@ class DrivingDataset(Dataset):
             rgb = self.augment(rgb, k)
         sample = {"image": rgb, "speed": self.index.speed[i : i + 1], "command": self.index.command[i],
                   "target": self.index.target[i]}
+        if self.town is not None:
+            sample["town"] = self.town[i]
         if self.input in ATTENTION_INPUTS:
             sample["attention"] = self.attention.get(i)
         return sample
@@ -77,6 +87,8 @@ class DrivingDataset(Dataset):
                 images[j] = self.augment(image, k)
         arrays = {"image": images, "speed": self.index.speed[items].reshape(-1, 1), "command": self.index.command[items],
                   "target": self.index.target[items]}
+        if self.town is not None:
+            arrays["town"] = self.town[items]
         if self.input in ATTENTION_INPUTS:
             arrays["attention"] = self.attention.batch(items)
         return SampleBatch(arrays)
@@ -104,9 +116,12 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
         speed_factor: float = 25.0,
         augment: bool = False,
         convert_on: ConvertOn = "auto",
+        towns: dict[str, str] | None = None,
     ) -> None:
         """root: the folder holding the splits; attention_root: the sidecars (default `<root>/attention`);
-        convert_on: where frames are converted to float and masked (device, loader, or auto: by the device)."""
+        convert_on: where frames are converted to float and masked (device, loader, or auto: by the device);
+        towns: {file-name pattern: town} of the evaluation files, for per-town test errors (default: the files'
+        `town` attribute, which the synthetic world writes; the released CoRL2017 files have none)."""
         super().__init__()
         check_input(input)
         if convert_on not in ("auto", "device", "loader"):
@@ -142,7 +157,12 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
         if hp.input == "baseline":
             self.mean_map()  # read (and checked) at setup, before any batch
         augment = Photometric(seed=run_seed()) if train and hp.augment else None
-        return DrivingDataset(index, hp.input, attention, augment)
+        towns = None if train else file_towns(index.files, hp.towns)
+        return DrivingDataset(index, hp.input, attention, augment, towns)
+
+    def town_names(self, name: str = "test") -> list[str]:
+        """The towns of a set-up dataset ("val", "test") whose samples carry `town` (an index into this list)."""
+        return self.datasets[name].town_names if name in self.datasets else []
 
     def setup(self, stage: str) -> None:
         """Index the splits the stage needs (fit: train and val; validate: val; test: test)."""

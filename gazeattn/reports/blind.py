@@ -9,13 +9,13 @@ Codevilla weights), into rows shaped like `AgentTask`'s Table II rows, plus `tow
 Per town: real CoRL2017 files carry no town, and neither do the synthetic ones today (`gazeattn synth`
 writes the towns of `cil.val` into consecutive file numbers, in the config's order, and stores no
 attribute). So the town of a test file comes from a given mapping of file-name patterns to towns
-(`towns_in_order` builds it from a synth config's `[(town, files), ...]`), else from an HDF5 attribute
-`town` on the file where one is stored; without either, only the whole split is scored.
+(`towns_in_order` builds it from a synth config's `[(town, files), ...]`), else from the HDF5 attribute
+`town` the synthetic world now writes (gazeattn.data.cil_hdf5.file_towns); without either, only the whole
+split is scored.
 """
 
 from __future__ import annotations
 
-import fnmatch
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -23,14 +23,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from gazeattn.data.cil_hdf5 import CILIndex, index_split, open_h5
+from gazeattn.data.cil_hdf5 import CILIndex, file_towns, index_split
 from gazeattn.errors import DataError
 from gazeattn.metrics.control import CODEVILLA_WEIGHTS, TASKS, TaskWeightedMAE, TaskWeightedMSE
+from gazeattn.runs import ALL_TOWNS
 from gazeattn.vocab import COMMANDS
 
 BLIND_AGENTS = ("blind_mean", "blind_speed")
-ALL_TOWNS = "all"
-TOWN_ATTR = "town"
+
 SPEED = TASKS.index("speed")
 
 
@@ -74,23 +74,6 @@ def towns_in_order(sets: Sequence[tuple[str, int]], first_number: int = 0) -> di
             names[f"data_{number:05d}.h5"] = town
             number += 1
     return names
-
-
-def file_towns(files: Sequence[Path], towns: Mapping[str, str] | None = None) -> list[str | None]:
-    """The town of each file: the first `towns` pattern (fnmatch on the name) it matches, else its HDF5 `town`
-    attribute, else None; with `towns` given, a file that matches no pattern is a DataError."""
-    out: list[str | None] = []
-    for path in files:
-        if towns is not None:
-            town = next((t for pattern, t in towns.items() if fnmatch.fnmatchcase(path.name, pattern)), None)
-            if town is None:
-                raise DataError(path, f"matches none of the town patterns {sorted(towns)}")
-        else:
-            with open_h5(path) as f:
-                value = f.attrs.get(TOWN_ATTR)
-            town = value.decode() if isinstance(value, bytes) else None if value is None else str(value)
-        out.append(town)
-    return out
 
 
 def _groups(index: CILIndex, towns: Mapping[str, str] | None) -> dict[str, np.ndarray]:

@@ -13,9 +13,16 @@ from gazeattn.data.sidecars import read_sidecar_row
 from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
 from gazeattn.reports import figures
+from gazeattn.reports.blind import BLIND_AGENTS
 from gazeattn.reports.table1 import table1 as write_table1
-from gazeattn.reports.table2 import collect, summarise
-from gazeattn.reports.table2 import table2 as write_table2
+from gazeattn.reports.table2 import (
+    blind_fraction,
+    blind_table_rows,
+    collect,
+    summarise,
+    towns_of,
+    write_table,
+)
 from gazeattn.runs import EXAMPLES, read_curve, read_table1_row, table1_row_file
 
 
@@ -49,8 +56,12 @@ def _fmt_change(new: float, old: float) -> str:
     return "n/a" if not (old and math.isfinite(new) and math.isfinite(old)) else f"{100 * (new / old - 1):+.1f}%"
 
 
-def findings(gaze: dict[str, dict], agents: dict[str, dict]) -> list[str]:
-    """The paper's claims, checked against the measured numbers (reported as measured, whatever they are)."""
+CLEAR_WIN = 0.5  # an agent whose MAE is at most this fraction of the blind predictor's has learned from the frames
+
+
+def findings(gaze: dict[str, dict], agents: dict[str, dict], towns: dict[str, dict[str, dict]] | None = None) -> list[str]:
+    """The paper's claims, checked against the measured numbers (reported as measured, whatever they are);
+    `towns`: the agents' summaries per test town."""
     lines = []
     ib, plain, mean = gaze.get("Intention-Branched DR(eye)VE"), gaze.get("DR(eye)VE"), gaze.get("Mean fixation map")
     for suffix, frames in (("", "all frames"), ("_driving", "driving frames")):
@@ -62,7 +73,20 @@ def findings(gaze: dict[str, dict], agents: dict[str, dict]) -> list[str]:
                              f"CC {ib[cc]:.3f} vs {other[cc]:.3f}: {verb} {'holds' if holds else 'does not hold'}.")
     if ib:
         lines.append(f"Driving frames vs all frames (intention-branched): KLD {ib['kld_driving']:.3f} vs {ib['kld']:.3f}.")
-    raw = agents.get("raw")
+    raw, blind = agents.get("raw"), agents.get(BLIND_AGENTS[0])
+    if blind:
+        learned = []
+        for name, a in agents.items():
+            if name in BLIND_AGENTS:
+                continue
+            fraction = blind_fraction(a, blind)
+            learned.append(fraction <= CLEAR_WIN)
+            lines.append(f"{name}: test MAE {a['mae_mean']:.4f}, {fraction:.2f}x the image-blind predictor's "
+                         f"({blind['mae_mean']:.4f}: the per-command mean of the training targets).")
+        if learned and not all(learned):
+            lines.append(f"Not every agent beats the image-blind predictor clearly (at most {CLEAR_WIN:g}x its MAE): "
+                         "where they do not, they learned little from the frames, and a comparison between agents "
+                         "measures noise, not attention.")
     if raw:
         for name, claim in (("dual", "below raw"), ("hard", "close to raw"), ("baseline", "far above raw"),
                             ("soft", "close to raw")):
@@ -71,6 +95,18 @@ def findings(gaze: dict[str, dict], agents: dict[str, dict]) -> list[str]:
                 lines.append(f"{name} vs raw test MAE: {a['mae_mean']:.4f} vs {raw['mae_mean']:.4f} "
                              f"({_fmt_change(a['mae_mean'], raw['mae_mean'])}; MSE "
                              f"{_fmt_change(a['mse_mean'], raw['mse_mean'])}); the paper finds it {claim}.")
+    for town, per in (towns or {}).items():
+        cells = ", ".join(f"{name} {e['mae_mean']:.4f}" for name, e in per.items())
+        lines.append(f"Test MAE in {town} alone: {cells}.")
+    dual, control = agents.get("dual"), agents.get("dual_raw")
+    if raw and dual and control:
+        gain, spread = raw["mae_mean"] - dual["mae_mean"], max(dual["mae_std"], control["mae_std"])
+        survives = dual["mae_mean"] + spread < control["mae_mean"]
+        lines.append(f"Capacity control: dual {dual['mae_mean']:.4f} vs dual_raw (the same net, raw frames on both "
+                     f"stacks) {control['mae_mean']:.4f} vs raw {raw['mae_mean']:.4f}: the dual agent's "
+                     f"{'gain' if gain > 0 else 'difference'} over raw "
+                     f"{'survives' if survives else 'does not survive'} the control (beyond the seeds' spread "
+                     f"{spread:.4f}: {'yes' if survives else 'no'}).")
     return lines
 
 
@@ -86,6 +122,7 @@ def report(
     mask_split: str = "SeqVal",
     mask_frame: int = 120,
     lam: float = 0.5,
+    speed_factor: float = 25.0,
     notes: str = "",
 ) -> Path:
     """Write `<out>/report.md` with Table I, Table II (mean/std over seeds) and Figures 4, 5 and 7 as PNGs.
@@ -102,6 +139,7 @@ def report(
         mask_split: split of the Figure 4 frame.
         mask_frame: index of the Figure 4 frame in that split.
         lam: lambda of the soft mask in Figure 4 (the soft agent's).
+        speed_factor: the agents' speed scaling (for the image-blind rows of Table II).
         notes: free text appended to the report (e.g. what was measured about run time).
     """
     logs, out, cil_root = Path(logs), Path(out), Path(cil_root)
@@ -112,13 +150,17 @@ def report(
         row = read_table1_row(table1_row_file(logs / r))
         gaze[str(row["model"])] = row
     runs = [logs / agent_run.format(agent=a, seed=s) for a in agents for s in seeds]
-    table2_md = write_table2(runs, out / "table2.md")
-    summary = {str(e["agent"]): e for e in summarise(collect(runs))}
+    rows = collect(runs) + blind_table_rows(cil_root, speed_factor)
+    table2_md = write_table(rows, out / "table2.md")
+    summary = {str(e["agent"]): e for e in summarise(rows)}
+    per_town = {t: {str(e["agent"]): e for e in summarise(rows, t)} for t in towns_of(rows)}
 
+    blind = summary[BLIND_AGENTS[0]]
     for column, name in (("mae", "fig7_test_mae.png"), ("mse", "fig7_test_mse.png")):
         curves = {a: [read_curve(logs / agent_run.format(agent=a, seed=s), column) for s in seeds] for a in agents}
         figures.figure_curves(curves, out / name, ylabel=f"test task-weighted {column.upper()}",
-                              title=f"Test {column.upper()} during training (mean ± std over seeds)")
+                              title=f"Test {column.upper()} during training (mean ± std over seeds)",
+                              levels={"image-blind (per-command mean)": float(blind[f"{column}_mean"])})
     image, attention, mean_map = _mask_example(cil_root, mask_split, mask_frame)
     figures.figure_masks(image, attention, mean_map, lam, out / "fig4_masks.png")
     frames, predicted, truth = _examples(logs / examples_run)
@@ -128,11 +170,16 @@ def report(
         "# gazeattn report", "",
         "Reproduction of Makrigiorgos et al. on the data the pipeline was given (the demo: the synthetic world).", "",
         "## Table I: gaze prediction", "", table1_md, "",
-        "## Table II: driving agents (offline, test set)", "", table2_md, "",
+        "## Table II: driving agents (offline, test set)", "",
+        "blind_mean predicts the mean training target of each command without looking at a frame; blind_speed "
+        "the same with the speed output copied from the speed input. An agent that does not clearly beat them "
+        "has not learned from the images, and comparing such agents says nothing about attention.", "",
+        table2_md, "",
         "## What the paper claims, against what was measured", "",
-        *[f"- {line}" for line in findings(gaze, summary)], "",
+        *[f"- {line}" for line in findings(gaze, summary, per_town)], "",
         "## Figures", "",
-        "Figure 7: test MAE of the agents during training (mean ± std over seeds)", "",
+        "Figure 7: test MAE of the agents during training (mean ± std over seeds); dashed: the image-blind "
+        "predictor", "",
         "![Figure 7](fig7_test_mae.png)", "", "![Figure 7, MSE](fig7_test_mse.png)", "",
         f"Figure 4: one driving frame raw, soft (lambda {lam:g}), hard and baseline masked", "",
         "![Figure 4](fig4_masks.png)", "",

@@ -115,7 +115,7 @@ def _run_unit(unit: _Recording | _CilChunk, cfg: SynthConfig) -> tuple[int, int]
         if len(rgb) == per:
             path = paths[written]
             if not path.is_file():
-                write_cil_file(path, np.stack(rgb), np.stack(targets).astype(np.float32), np.stack(hires))
+                write_cil_file(path, np.stack(rgb), np.stack(targets).astype(np.float32), np.stack(hires), unit.town)
             written += 1
             rgb, hires, targets = [], [], []
     return len(missing), unit.files * per

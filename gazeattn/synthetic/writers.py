@@ -15,6 +15,7 @@ import cv2
 import h5py
 import numpy as np
 
+from gazeattn.data.cil_hdf5 import TOWN_ATTR
 from gazeattn.io import atomic_path
 
 __all__ = ["RECORDING_COLUMNS", "CIL_COLUMNS", "recording_row", "write_recording", "write_cil_file",
@@ -77,8 +78,10 @@ def write_recording(folder: Path, meta: dict, frames: Iterable[tuple[np.ndarray,
     return len(rows)
 
 
-def write_cil_file(path: Path, rgb: np.ndarray, targets: np.ndarray, rgb_hires: np.ndarray) -> None:
-    """One CIL file: rgb (N, 88, 200, 3) uint8, targets (N, 28) float32, rgb_hires (N, Hh, Wh, 3) uint8.
+def write_cil_file(path: Path, rgb: np.ndarray, targets: np.ndarray, rgb_hires: np.ndarray,
+                   town: str | None = None) -> None:
+    """One CIL file: rgb (N, 88, 200, 3) uint8, targets (N, 28) float32, rgb_hires (N, Hh, Wh, 3) uint8, and
+    the file attribute `town` where given (the released data set has none: gazeattn.data.cil_hdf5.file_towns).
 
     Images are chunked per frame and gzip-compressed (level 1): h5py reads them transparently.
     """
@@ -93,3 +96,5 @@ def write_cil_file(path: Path, rgb: np.ndarray, targets: np.ndarray, rgb_hires: 
                                  chunks=(1, *data.shape[1:]), compression="gzip", compression_opts=1,
                                  track_times=False)
             f.create_dataset("targets", data=np.asarray(targets, dtype=np.float32), track_times=False)
+            if town is not None:
+                f.attrs[TOWN_ATTR] = town

@@ -13,8 +13,9 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor, nn
 
+from gazeattn.data.driving_datamodule import DrivingDataModule
 from gazeattn.metrics.control import CODEVILLA_WEIGHTS, TaskWeightedMAE, TaskWeightedMSE, task_weighted_mse
-from gazeattn.runs import CURVE, write_curve_point, write_table2_row
+from gazeattn.runs import ALL_TOWNS, CURVE, write_curve_point, write_table2_row
 from gazeattn.tasks.base import BaseTask
 
 
@@ -41,10 +42,22 @@ class AgentTask(BaseTask):
             {f"{stage}_{kind}": cls(self.weights) for stage in ("val", "test")
              for kind, cls in (("mse", TaskWeightedMSE), ("mae", TaskWeightedMAE))}
         )
+        self.towns: list[str] = []  # the test split's towns, when its files say (the test adds a row per town)
+        self.town_metrics = nn.ModuleDict()
+
+    def setup(self, stage: str) -> None:
+        super().setup(stage)
+        datamodule = self.trainer.datamodule if self._trainer is not None else None
+        if stage == "test" and isinstance(datamodule, DrivingDataModule):
+            self.towns = datamodule.town_names("test")
+            self.town_metrics = nn.ModuleDict(
+                {f"{t}_{kind}": cls(self.weights) for t in self.towns
+                 for kind, cls in (("mse", TaskWeightedMSE), ("mae", TaskWeightedMAE))}
+            )
 
     def forward(self, batch: dict[str, Tensor]) -> Tensor:
-        """Controls (B, 4) of a driving batch."""
-        return self.model(batch)
+        """Controls (B, 4) of a driving batch, float32 (also under bf16 autocast)."""
+        return self.model(batch).float()
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
         loss = task_weighted_mse(self(batch), batch["target"], self.weights)
@@ -60,13 +73,22 @@ class AgentTask(BaseTask):
         self._eval_step("val", batch)
 
     def test_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
-        self._eval_step("test", batch)
+        preds = self(batch)
+        for kind in ("mse", "mae"):
+            self.metrics[f"test_{kind}"].update(preds, batch["target"])
+        if self.towns and "town" in batch:
+            for k, town in enumerate(self.towns):
+                rows = batch["town"] == k
+                if rows.any():
+                    for kind in ("mse", "mae"):
+                        self.town_metrics[f"{town}_{kind}"].update(preds[rows], batch["target"][rows])
 
     def _results(self, stage: str) -> dict[str, float]:
-        """{mse, mae, mse_<task>, mae_<task>} of the stage's metrics (synced over ranks), then reset."""
+        """{mse, mae, mse_<task>, mae_<task>} of the stage's metrics (synced over ranks), then reset; `stage`
+        "val", "test" or a test town."""
         out: dict[str, float] = {}
         for kind in ("mse", "mae"):
-            metric = self.metrics[f"{stage}_{kind}"]
+            metric = self.metrics[f"{stage}_{kind}"] if stage in ("val", "test") else self.town_metrics[f"{stage}_{kind}"]
             out[kind] = float(metric.compute())
             out.update({f"{kind}_{task}": float(v) for task, v in metric.compute_per_task().items()})
             metric.reset()
@@ -83,8 +105,13 @@ class AgentTask(BaseTask):
         results = self._results("test")
         self.log_dict({f"test/{k}": v for k, v in results.items()})
         step = self.trained_steps if self.trained_steps is not None else self.global_step
-        row = {"agent": self.hparams.agent, "seed": self.seed, "step": step, **results}
-        self.write_run_file(lambda run: write_table2_row(run, row))
+        head = {"agent": self.hparams.agent, "seed": self.seed, "step": step}
+        rows = [{**head, "town": ALL_TOWNS, **results}]
+        for town in self.towns:  # the paper's test set mixes both towns; apart, the new one says if agents generalise
+            per_town = self._results(town)
+            self.log_dict({f"test_{town}/{k}": v for k, v in per_town.items()})
+            rows.append({**head, "town": town, **per_town})
+        self.write_run_file(lambda run: write_table2_row(run, rows))
 
     def lr_scheduler(self, optimizer: torch.optim.Optimizer) -> dict | None:
         """Halve (lr_gamma) the learning rate every lr_step steps, when lr_step is set."""

@@ -5,7 +5,9 @@
   repeats the uninterrupted one;
 - the run folder, where `gazeattn test` writes its rows: the folder of the checkpoint under test when it lies
   in a run's `checkpoints/`, else the logger's (gazeattn.runs), written by rank 0 alone;
-- Adam over the trainable parameters, with the scheduler a subclass gives in `lr_scheduler`.
+- Adam over the trainable parameters, with the scheduler a subclass gives in `lr_scheduler`;
+- the model's memory format: channels-last where `gazeattn.precision` measured it to pay for this kind of
+  model (`model_kind`) on the training device.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from lightning.pytorch import LightningModule
 from torch import nn
 
 from gazeattn.data.resumable import reseed, run_seed
+from gazeattn.precision import ModelKind, channels_last_for, to_channels_last
 from gazeattn.runs import trainer_run_dir
 
 SEED_KEY = "seed"  # checkpoint key of the training seed
@@ -26,6 +29,8 @@ SEED_KEY = "seed"  # checkpoint key of the training seed
 
 class BaseTask(LightningModule):
     """Shared hooks; subclasses set `self.hparams.lr` (and optionally `weight_decay`) and train `self.model`."""
+
+    model_kind: ModelKind = "agent"  # which measurements of gazeattn.precision apply to the model
 
     def __init__(self) -> None:
         super().__init__()
@@ -35,6 +40,8 @@ class BaseTask(LightningModule):
     def setup(self, stage: str) -> None:
         if stage == "fit" or self.seed is None:
             self.seed = run_seed(None)
+        if self._trainer is not None and channels_last_for(self.trainer.strategy.root_device.type, self.model_kind):
+            to_channels_last(self.model)
 
     def on_train_batch_start(self, batch: Any, batch_idx: int) -> None:
         reseed(self.global_step)  # dropout as a function of (seed, step): a resumed run repeats the masks

@@ -36,7 +36,7 @@ class AttentionPredictor(LightningModule):
 
     def forward(self, batch: dict[str, Tensor]) -> Tensor:
         """Gaze batch -> attention maps (B, 88, 200), bilinearly resized from the model's full size, max-scaled."""
-        full = self.model(batch)["full"].clamp_min(0).unsqueeze(1)
+        full = self.model(batch)["full"].float().clamp_min(0).unsqueeze(1)
         maps = F.interpolate(full, size=MAP_SHAPE, mode="bilinear", align_corners=False, antialias=True)
         return max_scaled(maps.squeeze(1).clamp_min(0))
 

@@ -49,6 +49,8 @@ class SaliencyTask(BaseTask):
         name: the model's name in Table I (default: its class name).
     """
 
+    model_kind = "gaze"
+
     def __init__(
         self,
         model: nn.Module,
@@ -102,8 +104,8 @@ class SaliencyTask(BaseTask):
         self.model.set_mean_map(mean)
 
     def forward(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """Batch dict -> the model's output maps."""
-        return self.model(batch)
+        """Batch dict -> the model's output maps, float32 (under bf16 autocast too: the KL of bf16 maps is off by ~1%)."""
+        return {k: v.float() for k, v in self.model(batch).items()}
 
     def loss(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """The model's training loss (DR(eye)VE's KL unless the model has its own), with this task's eps."""
