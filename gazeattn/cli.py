@@ -79,6 +79,10 @@ def lightning_main(args: list[str] | None = None, run: bool = True):
 def main(args: list[str] | None = None) -> int:
     """Entry point of the `gazeattn` console script."""
     argv = list(sys.argv[1:] if args is None else args)
+    if args is None:  # a process of its own: maybe a pipeline job (its cores, its threads, dies with the pipeline)
+        from gazeattn.workers import adopt_job_share
+
+        adopt_job_share()
     try:
         if argv and argv[0] in COMMANDS:
             from jsonargparse import CLI

@@ -15,9 +15,13 @@ it to shrink steps, frames and batches).
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import itertools
+import os
 import re
 import shlex
+import subprocess
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +29,19 @@ from typing import Any
 
 from gazeattn.errors import GazeattnError
 from gazeattn.runs import DONE, LAST_CHECKPOINT, checkpoint_of
+from gazeattn.workers import available_cores, core_sets, job_env
+
+
+@dataclass
+class Job:
+    """One run of a stage (a foreach value): what it waits for, where its output goes, the cores it got."""
+
+    stage: Stage
+    extra: dict[str, Any]
+    label: str
+    after: frozenset[str]
+    log: Path
+    cpus: list[int] | None = None
 
 
 @dataclass
@@ -40,6 +57,7 @@ class Stage:
     test: bool = True
     foreach: dict[str, list[Any]] = field(default_factory=dict)
     zip: bool = False
+    after: list[str] | None = None  # the stages this one waits for (default: every earlier one)
 
     def configs(self) -> list[str]:
         """The fit stage's config files, in order."""
@@ -74,39 +92,51 @@ class Pipeline:
         combos = zip(*columns, strict=True) if stage.zip else itertools.product(*columns)
         return [dict(zip(keys, combo, strict=True)) for combo in combos]
 
-    def call(self, argv: list[str]) -> None:
-        code = self.cli(argv)
+    def call(self, argv: list[str], job: Job | None = None) -> None:
+        """Run one `gazeattn` command line: in this process, or (a job of a parallel run) as a process of its own
+        on the job's cores, its output in the job's log file."""
+        if job is None or job.cpus is None:
+            code = self.cli(argv)
+        else:
+            job.log.parent.mkdir(parents=True, exist_ok=True)
+            with open(job.log, "a") as log:
+                log.write(f"$ gazeattn {shlex.join(argv)}\n")
+                log.flush()
+                code = subprocess.call([sys.executable, "-m", "gazeattn", *argv], stdout=log, stderr=subprocess.STDOUT,
+                                       env=job_env(job.cpus, os.getpid()))
         if code:
-            raise GazeattnError(f"stage command failed (exit {code}): gazeattn {shlex.join(argv)}")
+            where = f" (log: {job.log})" if job is not None and job.cpus is not None else ""
+            raise GazeattnError(f"stage command failed (exit {code}): gazeattn {shlex.join(argv)}{where}")
 
-    def run_stage(self, stage: Stage) -> None:
-        for extra in self.expand(stage):
-            label = stage.name + (" " + " ".join(f"{k}={v}" for k, v in extra.items()) if extra else "")
-            if stage.run is not None:
-                done = [Path(self.fill(p, extra)) for p in stage.done]
-                if done and all(p.exists() for p in done):
-                    print(f"[demo] {label}: complete, skipped", flush=True)
-                    continue
-                argv = [*shlex.split(self.fill(stage.run, extra)), *self.overrides.get(stage.name, [])]
-                self._timed(label, lambda argv=argv: self.call(argv))
-            elif stage.fit is not None:
-                self._fit(stage, extra, label)
-            else:
+    def jobs(self, stages: list[Stage]) -> list[Job]:
+        """Every run of the stages, in order, with the stages each waits for (`after`, else every earlier one)."""
+        jobs, names = [], [s.name for s in stages]
+        for k, stage in enumerate(stages):
+            if stage.run is None and stage.fit is None:
                 raise GazeattnError(f"stage {stage.name!r}: needs `run` or `fit`")
+            # waiting for a stage that does not run (not among `stages`) means not waiting for it
+            after = frozenset(names[:k] if stage.after is None else set(stage.after) & set(names[:k]))
+            for extra in self.expand(stage):
+                label = stage.name + (" " + " ".join(f"{k}={v}" for k, v in extra.items()) if extra else "")
+                run = self.fill(stage.run_name or stage.name, extra) if stage.fit is not None else None
+                log = self.logs / run / "pipeline.log" if run else self.logs / "pipeline" / f"{stage.name}.log"
+                jobs.append(Job(stage, extra, label, after, log))
+        return jobs
 
-    def _timed(self, label: str, fn) -> None:
-        print(f"[demo] {label}: running", flush=True)
-        start = time.perf_counter()
-        fn()
-        print(f"[demo] {label}: done in {time.perf_counter() - start:.0f} s", flush=True)
-
-    def _fit(self, stage: Stage, extra: dict[str, Any], label: str) -> None:
+    def run_job(self, job: Job) -> str:
+        """Run one job unless its outputs are complete; "done" or "skipped"."""
+        stage, extra = job.stage, job.extra
+        if stage.run is not None:
+            done = [Path(self.fill(p, extra)) for p in stage.done]
+            if done and all(p.exists() for p in done):
+                return "skipped"
+            self.call([*shlex.split(self.fill(stage.run, extra)), *self.overrides.get(stage.name, [])], job)
+            return "done"
         run = self.fill(stage.run_name or stage.name, extra)
         run_dir = self.logs / run
         marker = run_dir / DONE
         if marker.exists():
-            print(f"[demo] {label}: complete, skipped", flush=True)
-            return
+            return "skipped"
         configs = [arg for path in stage.configs() for arg in ("--config", self.fill(path, extra))]
         logger = [
             "--trainer.logger.class_path", "lightning.pytorch.loggers.TensorBoardLogger",
@@ -115,18 +145,62 @@ class Pipeline:
             "--trainer.logger.init_args.version", run,
         ]
         args = [*(self.fill(a, extra) for a in stage.args), *self.overrides.get(stage.name, [])]
+        resume = []
+        if (run_dir / "checkpoints" / LAST_CHECKPOINT).exists():
+            resume = ["--ckpt_path", "last"]  # a killed run continues from its last checkpoint
+        self.call(["fit", *configs, *logger, *args, *resume], job)
+        if stage.test:
+            self.call(["test", *configs, *logger, *args, "--ckpt_path", str(checkpoint_of(run_dir))], job)
+        marker.write_text(str(checkpoint_of(run_dir)) + "\n")
+        return "done"
 
-        def fit_and_test() -> None:
-            resume = []
-            if (run_dir / "checkpoints" / LAST_CHECKPOINT).exists():
-                resume = ["--ckpt_path", "last"]  # a killed run continues from its last checkpoint
-            self.call(["fit", *configs, *logger, *args, *resume])
-            if stage.test:
-                ckpt = checkpoint_of(run_dir)
-                self.call(["test", *configs, *logger, *args, "--ckpt_path", str(ckpt)])
-            marker.write_text(str(checkpoint_of(run_dir)) + "\n")
+    def run_stage(self, stage: Stage) -> None:
+        """Run the jobs of one stage, one after another in this process."""
+        self.run(self.jobs([stage]))
 
-        self._timed(label, fit_and_test)
+    def run(self, jobs: list[Job], parallel: int = 1) -> None:
+        """Run the jobs: one after another in this process (parallel 1), or up to `parallel` side by side as
+        processes, each on its own cores, a job starting once every stage it waits for has finished."""
+        if parallel <= 1:
+            for job in jobs:
+                self._report(job, lambda job=job: self.run_job(job))
+            return
+        free = core_sets(parallel)
+        waiting, running, finished = list(jobs), {}, 0
+        failures: list[BaseException] = []
+        with cf.ThreadPoolExecutor(len(free)) as pool:
+            while waiting or running:
+                stages_left = {j.stage.name for j in waiting} | {j.stage.name for j in running.values()}
+                for job in [j for j in waiting if not (j.after & stages_left)] if not failures else []:
+                    if not free:
+                        break
+                    waiting.remove(job)
+                    job.cpus = free.pop(0)
+                    running[pool.submit(self._report, job, lambda job=job: self.run_job(job))] = job
+                if not running:
+                    break
+                done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                for future in done:
+                    job = running.pop(future)
+                    free.append(job.cpus)
+                    finished += 1
+                    if future.exception() is not None:
+                        failures.append(future.exception())
+                print(f"[demo] {finished}/{len(jobs)} runs finished, {len(running)} running, {len(waiting)} waiting",
+                      flush=True)
+        if failures:
+            raise failures[0]
+
+    @staticmethod
+    def _report(job: Job, fn) -> None:
+        where = f" on cores {','.join(map(str, job.cpus))}, log {job.log}" if job.cpus is not None else ""
+        print(f"[demo] {job.label}: running{where}", flush=True)
+        start = time.perf_counter()
+        outcome = fn()
+        if outcome == "skipped":
+            print(f"[demo] {job.label}: complete, skipped", flush=True)
+        else:
+            print(f"[demo] {job.label}: done in {time.perf_counter() - start:.0f} s", flush=True)
 
 
 def demo(
@@ -137,8 +211,9 @@ def demo(
     only: list[str] | None = None,
     threads: int | None = None,
     overrides: dict[str, list[str]] | None = None,
+    jobs: int | None = None,
 ) -> None:
-    """Run the pipeline's stages in order (all, or those named in `only`), skipping complete ones.
+    """Run the pipeline's stages (all, or those named in `only`), skipping complete runs.
 
     Args:
         stages: the stages, in order (see gazeattn.pipeline).
@@ -146,23 +221,33 @@ def demo(
         report: folder of the report and its figures.
         data: folder of the generated data and caches.
         only: names of the stages to run (default: all).
-        threads: torch intra-op threads (default: torch's choice). Small models on a few cores train
-            several times faster with 1, since OpenMP threads spin while waiting for each other.
+        threads: torch intra-op threads of each run (default: torch's choice alone, the run's cores side by
+            side). Small models on a few cores train several times faster with 1, since OpenMP threads spin
+            while waiting for each other.
         overrides: extra arguments per stage name, appended to its command lines (e.g. `{agents:
             [--trainer.max_steps, "2"]}`).
+        jobs: runs side by side (default: the available cores over `threads`), each a process on its own
+            cores with their intra-op threads and at most as many loader workers, its output in the run's
+            `pipeline.log`; 1: one after another in this process. The numbers are the same either way when
+            each run has as many threads.
     """
-    if threads is not None:
-        import torch
-
-        torch.set_num_threads(threads)
-    pipeline = Pipeline(Path(logs), {"logs": logs, "report": report, "data": data}, overrides=overrides)
     names = [s.name for s in stages]
     for name in [*(only or []), *(overrides or {})]:
         if name not in names:
             raise GazeattnError(f"only, overrides: unknown stage {name!r}; stages: {', '.join(names)}")
+    if jobs is None:
+        jobs = max(1, available_cores() // (threads or available_cores()))
+    if jobs < 1:
+        raise GazeattnError(f"jobs: expected >= 1, got {jobs}")
+    if threads is not None and jobs == 1:
+        import torch
+
+        torch.set_num_threads(threads)
+    for k, stage in enumerate(stages):
+        unknown = sorted(set(stage.after or []) - set(names[:k]))
+        if unknown:
+            raise GazeattnError(f"stage {stage.name!r}: after names no earlier stage: {', '.join(unknown)}")
+    pipeline = Pipeline(Path(logs), {"logs": logs, "report": report, "data": data}, overrides=overrides)
     start = time.perf_counter()
-    for stage in stages:
-        if only and stage.name not in only:
-            continue
-        pipeline.run_stage(stage)
+    pipeline.run(pipeline.jobs([s for s in stages if not only or s.name in only]), parallel=jobs)
     print(f"[demo] all stages complete in {time.perf_counter() - start:.0f} s; report in {report}", flush=True)

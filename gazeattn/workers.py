@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 
 
 def available_cores() -> int:
@@ -18,3 +19,56 @@ def loader_workers(requested: int) -> int:
     if requested < 0:
         raise ValueError(f"num_workers: expected >= 0, got {requested}")
     return min(requested, available_cores())
+
+
+# --- a pipeline job's share of the machine ----------------------------------------------------------------
+CPUS_ENV = "GAZEATTN_CPUS"  # a job's cores, e.g. "0,1": its affinity, intra-op threads and loader-worker cap
+PARENT_ENV = "GAZEATTN_PARENT_PID"  # the pipeline that started the job: the job dies with it
+PR_SET_PDEATHSIG = 1  # prctl option (linux/prctl.h)
+
+
+def job_env(cpus: list[int], parent: int) -> dict[str, str]:
+    """The environment of a pipeline job run on `cpus` (the variables `adopt_job_share` reads, and the thread
+    counts of OpenMP and MKL, which torch reads when it starts)."""
+    threads = str(len(cpus))
+    return {**os.environ, CPUS_ENV: ",".join(map(str, cpus)), PARENT_ENV: str(parent),
+            "OMP_NUM_THREADS": threads, "MKL_NUM_THREADS": threads}
+
+
+def die_with_parent(parent: int) -> None:
+    """Have the kernel kill this process when its parent dies (Linux prctl PR_SET_PDEATHSIG); if the parent is
+    already gone, exit now. Elsewhere a no-op."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+def adopt_job_share() -> None:
+    """In a process a pipeline started as a job: keep to its cores (affinity, so loader workers and
+    `available_cores` follow), use as many intra-op threads, and die with the pipeline."""
+    cpus = os.environ.get(CPUS_ENV)
+    if cpus:
+        cores = [int(c) for c in cpus.split(",")]
+        if hasattr(os, "sched_setaffinity"):
+            os.sched_setaffinity(0, cores)
+        import torch
+
+        torch.set_num_threads(len(cores))
+    parent = os.environ.get(PARENT_ENV)
+    if parent:
+        die_with_parent(int(parent))
+
+
+def core_sets(jobs: int) -> list[list[int]]:
+    """The available cores split into `jobs` disjoint sets of equal size (the remainder left idle): each
+    concurrent job gets one, so none is oversubscribed."""
+    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else list(range(available_cores()))
+    jobs = max(1, min(jobs, len(cores)))
+    size = len(cores) // jobs
+    return [cores[k * size:(k + 1) * size] for k in range(jobs)]

@@ -1,11 +1,12 @@
 # make demo = gazeattn demo --config configs/demo/pipeline.yaml
 # The whole paper on the synthetic world, at demo size (2-core CPU). Each stage is skipped when its outputs
 # are complete, so a second run only does what is missing. Every stage gets the pipeline's roots: the data
-# under {data}, the runs under {logs}/<run>, the report in {report}.
+# under {data}, the runs under {logs}/<run>, the report in {report}. `after` says which stages a stage waits
+# for: runs that wait for nothing still running go side by side (`--jobs`, default: cores / threads).
 logs: lightning_logs/demo
 report: reports/demo
 data: data/demo
-threads: 1   # tiny models: one intra-op thread each is several times faster on 2 shared cores
+threads: 1   # tiny models: one intra-op thread each is several times faster on 2 shared cores; 2 jobs here
 stages:
   # 1. the synthetic world: gaze recordings (Town01/Town02) and CoRL2017 expert data
   - name: synth
@@ -13,16 +14,19 @@ stages:
     done: ["{data}/recordings", "{data}/corl2017/SeqTrain", "{data}/corl2017/SeqVal"]
   # 2. the gaze cache: frames, Farneback flow, fixation maps, mean map
   - name: prepare
+    after: [synth]
     run: prepare --config configs/demo/prepare.yaml --root {data} --cache {data}/gaze_cache
     done: ["{data}/gaze_cache/index.json", "{data}/gaze_cache/mean_map.h5"]
   # 3. gaze models (Table I): the branches alone, then fused, then intention-branched; the baselines
   - name: gaze_branches
+    after: [prepare]
     fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, "configs/gaze/{branch}_branch.yaml",
           configs/demo/gaze.yaml, configs/demo/dreyeve.yaml]
     run_name: gaze/{branch}_branch
     args: [--data.init_args.cache, "{data}/gaze_cache"]
     foreach: {branch: [rgb, flow]}
   - name: gaze_fusion
+    after: [gaze_branches]
     fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, configs/gaze/fusion.yaml,
           configs/demo/gaze.yaml, configs/demo/dreyeve.yaml, configs/demo/fusion.yaml]
     run_name: gaze/fusion
@@ -30,6 +34,7 @@ stages:
            --model.init_args.model.init_args.checkpoints.rgb, "{logs}/gaze/rgb_branch",
            --model.init_args.model.init_args.checkpoints.flow, "{logs}/gaze/flow_branch"]
   - name: gaze_intention
+    after: [gaze_branches]
     fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, configs/gaze/intention.yaml,
           configs/demo/gaze.yaml, configs/demo/dreyeve.yaml, configs/demo/intention.yaml]
     run_name: gaze/intention
@@ -37,6 +42,7 @@ stages:
            --model.init_args.model.init_args.checkpoints.rgb, "{logs}/gaze/rgb_branch",
            --model.init_args.model.init_args.checkpoints.flow, "{logs}/gaze/flow_branch"]
   - name: gaze_baselines
+    after: [prepare]
     fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, "configs/gaze/{model}.yaml",
           configs/demo/gaze.yaml, "configs/demo/{size}.yaml"]
     run_name: gaze/{model}
@@ -45,12 +51,14 @@ stages:
     zip: true
   # 4. attention maps for every driving frame, with the intention-branched model (resumable by itself)
   - name: attention
+    after: [gaze_intention]
     run: >-
       predict --config configs/predict/attention.yaml --config configs/demo/attention.yaml
       --model.init_args.checkpoint {logs}/gaze/intention
       --data.init_args.root {data}/corl2017 --data.init_args.cache {data}/gaze_cache
   # 5. the five agents and the dual-branch capacity control (dual_raw), three seeds each
   - name: agents
+    after: [attention]
     fit: [configs/trainer/agent.yaml, configs/data/driving.yaml, "configs/agents/{agent}.yaml",
           configs/demo/agents.yaml]
     run_name: agents/{agent}/seed{seed}

@@ -12,36 +12,43 @@ stages:
     run: synth --config configs/paper/synth.yaml --out {data}
     done: ["{data}/recordings", "{data}/corl2017/SeqTrain", "{data}/corl2017/SeqVal"]
   - name: prepare
+    after: [synth]
     run: prepare --config configs/paper/prepare.yaml --root {data} --cache {data}/gaze_cache
     done: ["{data}/gaze_cache/index.json", "{data}/gaze_cache/mean_map.h5"]
   - name: gaze_branches
+    after: [prepare]
     fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, "configs/gaze/{branch}_branch.yaml", configs/paper/gaze.yaml]
     run_name: gaze/{branch}_branch
     args: [--data.init_args.cache, "{data}/gaze_cache"]
     foreach: {branch: [rgb, flow]}
   - name: gaze_fusion
+    after: [gaze_branches]
     fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, configs/gaze/fusion.yaml, configs/paper/gaze.yaml]
     run_name: gaze/fusion
     args: [--data.init_args.cache, "{data}/gaze_cache",
            --model.init_args.model.init_args.checkpoints.rgb, "{logs}/gaze/rgb_branch",
            --model.init_args.model.init_args.checkpoints.flow, "{logs}/gaze/flow_branch"]
   - name: gaze_intention
+    after: [gaze_branches]
     fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, configs/gaze/intention.yaml, configs/paper/gaze.yaml]
     run_name: gaze/intention
     args: [--data.init_args.cache, "{data}/gaze_cache",
            --model.init_args.model.init_args.checkpoints.rgb, "{logs}/gaze/rgb_branch",
            --model.init_args.model.init_args.checkpoints.flow, "{logs}/gaze/flow_branch"]
   - name: gaze_baselines
+    after: [prepare]
     fit: [configs/trainer/gaze.yaml, configs/data/gaze.yaml, "configs/gaze/{model}.yaml", configs/paper/gaze.yaml]
     run_name: gaze/{model}
     args: [--data.init_args.cache, "{data}/gaze_cache"]
     foreach: {model: [mean_map, mlnet, rmdn, deepgaze]}
   - name: attention
+    after: [gaze_intention]
     run: >-
       predict --config configs/predict/attention.yaml --config configs/paper/attention.yaml
       --model.init_args.checkpoint {logs}/gaze/intention
       --data.init_args.root {data}/corl2017 --data.init_args.cache {data}/gaze_cache
   - name: agents
+    after: [attention]
     fit: [configs/trainer/agent.yaml, configs/data/driving.yaml, "configs/agents/{agent}.yaml", configs/paper/agents.yaml]
     run_name: agents/{agent}/seed{seed}
     args: [--seed_everything, "{seed}", --data.init_args.root, "{data}/corl2017"]

@@ -131,7 +131,7 @@ def write_table(rows: Sequence[Mapping[str, object]], out: Path) -> str:
     return text
 
 
-def table2(runs: list[Path], out: Path = Path("reports/table2.md"), cil_root: Path | None = None,
+def table2(runs: list[Path] | None = None, out: Path = Path("reports/table2.md"), cil_root: Path | None = None,
            speed_factor: float = 25.0) -> str:
     """Collect the Table II rows of the agents' `gazeattn test` runs into `out` (.md and .csv), mean ± std over seeds.
 

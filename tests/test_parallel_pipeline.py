@@ -1,0 +1,74 @@
+"""`gazeattn demo --jobs N`: runs side by side on their own cores give the numbers of one after another, and
+every run's output goes to its log file; a job dies with the pipeline that started it."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from config_helpers import ROOT
+
+from gazeattn.cli import main
+from gazeattn.workers import core_sets
+
+TINY = ROOT / "tests" / "conf" / "tiny_pipeline.yaml"
+
+
+def _workspace(path: Path) -> Path:
+    path.mkdir()
+    (path / "configs").symlink_to(ROOT / "configs", target_is_directory=True)
+    return path
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="side by side needs 2 cores")
+def test_two_jobs_give_the_tables_of_one(tmp_path, monkeypatch, capsys):
+    tables = {}
+    for jobs in (1, 2):
+        monkeypatch.chdir(_workspace(tmp_path / f"jobs{jobs}"))
+        assert main(["demo", "--config", str(TINY), "--jobs", str(jobs)]) == 0
+        tables[jobs] = {name: Path("reports/tiny", name).read_bytes()
+                        for name in ("table1.md", "table1.csv", "table2.md", "table2.csv")}
+    assert tables[1] == tables[2]  # byte for byte
+    out = capsys.readouterr().out
+    assert "agents seed=2: running on cores" in out and "runs finished" in out
+    log = (tmp_path / "jobs2" / "lightning_logs/tiny/agents/raw/seed2/pipeline.log").read_text()
+    assert log.startswith("$ gazeattn fit ") and "$ gazeattn test " in log  # the run's own output, not the console's
+
+
+def test_core_sets_are_disjoint_shares_of_the_available_cores(monkeypatch):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3, 5})
+    assert core_sets(2) == [[0, 1], [2, 3]]
+    assert core_sets(1) == [[0, 1, 2, 3, 5]]
+    assert core_sets(9) == [[0], [1], [2], [3], [5]]
+
+
+def test_a_job_dies_with_the_pipeline_that_started_it(tmp_path):
+    """The job environment makes a gazeattn process die (PR_SET_PDEATHSIG) when its parent is killed."""
+    parent = subprocess.Popen([sys.executable, "-c", f"""
+import os, subprocess, sys, time
+from gazeattn.workers import job_env
+child = subprocess.Popen([sys.executable, "-c", "from gazeattn.workers import adopt_job_share; import time; "
+                          "adopt_job_share(); open({str(tmp_path / 'ready')!r}, 'w').close(); time.sleep(120)"],
+                         env=job_env([0], os.getpid()))
+print(child.pid, flush=True)
+time.sleep(120)
+"""], stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    child = int(parent.stdout.readline())
+    deadline = time.monotonic() + 60
+    while not (tmp_path / "ready").exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    parent.kill()
+    parent.wait()
+    while time.monotonic() < deadline:
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(child, 9)
+        raise AssertionError("the job outlived its pipeline")
