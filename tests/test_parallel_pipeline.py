@@ -72,3 +72,48 @@ time.sleep(120)
     else:
         os.kill(child, 9)
         raise AssertionError("the job outlived its pipeline")
+
+
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is `pid` (from /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_synth_workers_end_with_a_killed_synth(tmp_path):
+    """`gazeattn synth --workers 2` killed with SIGKILL leaves no worker behind (they wrote on as orphans)."""
+    args = ["--config", str(ROOT / "configs/demo/synth.yaml"), "--out", str(tmp_path / "out"), "--workers", "2",
+            "--recordings.frames", "400", "--cil.train", "[{town: Town01, files: 2}]"]
+    proc = subprocess.Popen([sys.executable, "-m", "gazeattn", "synth", *args], cwd=tmp_path,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    deadline = time.monotonic() + 90
+    workers: list[int] = []
+    while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        workers = _children(proc.pid)
+        time.sleep(0.2)
+    assert len(workers) >= 2, "synth never started its workers"
+    proc.kill()
+    proc.wait()
+    while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    left = [w for w in workers if _alive(w)]
+    for w in left:
+        os.kill(w, 9)
+    assert not left, f"workers {left} outlived their synth"

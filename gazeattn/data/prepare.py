@@ -12,6 +12,7 @@ import fnmatch
 import itertools
 import json
 import multiprocessing as mp
+import os
 import queue
 from pathlib import Path
 
@@ -27,7 +28,7 @@ from gazeattn.errors import DataError, GazeattnError
 from gazeattn.flow import FLOW_QUANT, episode_flow, farneback_params, quantise_flow, resize_flow
 from gazeattn.io import atomic_path
 from gazeattn.vocab import COMMANDS
-from gazeattn.workers import available_cores
+from gazeattn.workers import available_cores, die_with_parent
 
 __all__ = ["prepare", "assign_splits", "summarise"]
 
@@ -189,7 +190,8 @@ def _write_episode(ep: Episode, path: Path, settings: dict, progress) -> None:
 _WORKER: dict = {}
 
 
-def _init_worker(progress_queue) -> None:
+def _init_worker(progress_queue, parent: int) -> None:
+    die_with_parent(parent)  # a killed prepare leaves no worker writing into the cache
     cv2.setNumThreads(1)  # parallelism comes from processes; one OpenCV thread each
     _WORKER["progress"] = progress_queue.put
 
@@ -249,7 +251,7 @@ def _run(jobs: list[tuple], workers: int, total: int) -> None:
             return
         ctx = mp.get_context("spawn")
         q = ctx.Queue()
-        with cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, initargs=(q,)) as pool:
+        with cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, initargs=(q, os.getpid())) as pool:
             futures = [pool.submit(_job, *job) for job in jobs]
             pending = set(futures)
             try:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import math
 import multiprocessing
+import os
 import shutil
 import time
 from dataclasses import dataclass
@@ -20,7 +21,7 @@ from tqdm import tqdm
 from gazeattn.synthetic.config import CilSpec, Mount, Population, RecordingSpec, SynthConfig
 from gazeattn.synthetic.episodes import cil_stream, record_episode, recording_rows
 from gazeattn.synthetic.writers import recording_done, write_cil_file, write_recording
-from gazeattn.workers import available_cores
+from gazeattn.workers import available_cores, die_with_parent
 
 __all__ = ["synth", "generate", "plan_units"]
 
@@ -141,7 +142,8 @@ def generate(cfg: SynthConfig, progress: bool = True) -> dict:
             # fork where there is one: no __main__ guard needed in callers' scripts; the workers share no state
             methods = multiprocessing.get_all_start_methods()
             ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-            with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=die_with_parent,
+                                        initargs=(os.getpid(),)) as pool:  # no worker writes on after a kill
                 futures = {pool.submit(_run_unit, u, cfg): u for u in todo}
                 for fut in cf.as_completed(futures):
                     w, n = fut.result()
