@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from gazeattn.errors import GazeattnError
+from gazeattn.launcher import Launcher, submit_and_wait
 from gazeattn.runs import DONE, LAST_CHECKPOINT, checkpoint_of
 from gazeattn.workers import available_cores, core_sets, job_env
 
@@ -58,6 +59,7 @@ class Stage:
     foreach: dict[str, list[Any]] = field(default_factory=dict)
     zip: bool = False
     after: list[str] | None = None  # the stages this one waits for (default: every earlier one)
+    resources: dict[str, Any] = field(default_factory=dict)  # a cluster job's (gazeattn.launcher), over the pipeline's
 
     def configs(self) -> list[str]:
         """The fit stage's config files, in order."""
@@ -67,10 +69,12 @@ class Stage:
 class Pipeline:
     """Expands and runs stages; `cli` is the function that runs one `gazeattn` command line."""
 
-    def __init__(self, logs: Path, values: dict[str, str], cli=None, overrides: dict[str, list[str]] | None = None):
+    def __init__(self, logs: Path, values: dict[str, str], cli=None, overrides: dict[str, list[str]] | None = None,
+                 launcher: Launcher = "local", resources: dict[str, Any] | None = None, threads: int | None = None):
         self.logs = logs
         self.values = values
         self.overrides = dict(overrides or {})
+        self.launcher, self.resources, self.threads = launcher, dict(resources or {}), threads
         if cli is None:
             from gazeattn.cli import main as cli
         self.cli = cli
@@ -93,9 +97,12 @@ class Pipeline:
         return [dict(zip(keys, combo, strict=True)) for combo in combos]
 
     def call(self, argv: list[str], job: Job | None = None) -> None:
-        """Run one `gazeattn` command line: in this process, or (a job of a parallel run) as a process of its own
-        on the job's cores, its output in the job's log file."""
-        if job is None or job.cpus is None:
+        """Run one `gazeattn` command line: in this process, as a process of its own on the job's cores (a job
+        of a parallel run, its output in the job's log file), or as a cluster job (gazeattn.launcher)."""
+        if job is not None and self.launcher != "local":
+            code = submit_and_wait(argv, job.log.parent / "submitit", job.label,
+                                   {**self.resources, **job.stage.resources}, self.launcher, self.threads)
+        elif job is None or job.cpus is None:
             code = self.cli(argv)
         else:
             job.log.parent.mkdir(parents=True, exist_ok=True)
@@ -165,7 +172,8 @@ class Pipeline:
             for job in jobs:
                 self._report(job, lambda job=job: self.run_job(job))
             return
-        free = core_sets(parallel)
+        # cluster jobs: as many at once as are ready; here: one share of the cores each
+        free = [None] * len(jobs) if self.launcher != "local" else core_sets(parallel)
         waiting, running, finished = list(jobs), {}, 0
         failures: list[BaseException] = []
         with cf.ThreadPoolExecutor(len(free)) as pool:
@@ -212,6 +220,8 @@ def demo(
     threads: int | None = None,
     overrides: dict[str, list[str]] | None = None,
     jobs: int | None = None,
+    launcher: Launcher = "local",
+    resources: dict[str, Any] | None = None,
 ) -> None:
     """Run the pipeline's stages (all, or those named in `only`), skipping complete runs.
 
@@ -230,6 +240,11 @@ def demo(
             cores with their intra-op threads and at most as many loader workers, its output in the run's
             `pipeline.log`; 1: one after another in this process. The numbers are the same either way when
             each run has as many threads.
+        launcher: `local` (this machine), `slurm` (every run a SLURM job through submitit, submitted from
+            here, the runs' dependencies waited for here), `submitit_local` (the same through submitit's
+            local executor).
+        resources: the cluster jobs' resources (submitit names: timeout_min, gpus_per_node, cpus_per_task,
+            mem_gb, slurm_partition, ...), which a stage's own `resources` override.
     """
     names = [s.name for s in stages]
     for name in [*(only or []), *(overrides or {})]:
@@ -247,7 +262,11 @@ def demo(
         unknown = sorted(set(stage.after or []) - set(names[:k]))
         if unknown:
             raise GazeattnError(f"stage {stage.name!r}: after names no earlier stage: {', '.join(unknown)}")
-    pipeline = Pipeline(Path(logs), {"logs": logs, "report": report, "data": data}, overrides=overrides)
+    if launcher not in ("local", "slurm", "submitit_local"):
+        raise GazeattnError(f"launcher: expected local, slurm or submitit_local, got {launcher!r}")
+    pipeline = Pipeline(Path(logs), {"logs": logs, "report": report, "data": data}, overrides=overrides,
+                        launcher=launcher, resources=resources, threads=threads)
     start = time.perf_counter()
-    pipeline.run(pipeline.jobs([s for s in stages if not only or s.name in only]), parallel=jobs)
+    todo = pipeline.jobs([s for s in stages if not only or s.name in only])
+    pipeline.run(todo, parallel=len(todo) if launcher != "local" else jobs)
     print(f"[demo] all stages complete in {time.perf_counter() - start:.0f} s; report in {report}", flush=True)

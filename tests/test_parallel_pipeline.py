@@ -1,5 +1,6 @@
 """`gazeattn demo --jobs N`: runs side by side on their own cores give the numbers of one after another, and
-every run's output goes to its log file; a job dies with the pipeline that started it."""
+every run's output goes to its log file; `--launcher slurm` through submitit (its local executor here) gives
+them too; a job, or a worker of synth, dies with the process that started it."""
 
 from __future__ import annotations
 
@@ -25,14 +26,14 @@ def _workspace(path: Path) -> Path:
 
 
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="side by side needs 2 cores")
-def test_two_jobs_give_the_tables_of_one(tmp_path, monkeypatch, capsys):
+def test_two_jobs_and_the_slurm_launcher_give_the_tables_of_one(tmp_path, monkeypatch, capsys):
     tables = {}
-    for jobs in (1, 2):
-        monkeypatch.chdir(_workspace(tmp_path / f"jobs{jobs}"))
-        assert main(["demo", "--config", str(TINY), "--jobs", str(jobs)]) == 0
-        tables[jobs] = {name: Path("reports/tiny", name).read_bytes()
-                        for name in ("table1.md", "table1.csv", "table2.md", "table2.csv")}
-    assert tables[1] == tables[2]  # byte for byte
+    for name, flags in (("jobs1", ["--jobs", "1"]), ("jobs2", ["--jobs", "2"]), ("submitit", ["--launcher", "submitit_local"])):
+        monkeypatch.chdir(_workspace(tmp_path / name))
+        assert main(["demo", "--config", str(TINY), *flags]) == 0
+        tables[name] = {f: Path("reports/tiny", f).read_bytes() for f in ("table1.md", "table1.csv", "table2.md", "table2.csv")}
+    assert tables["jobs1"] == tables["jobs2"] == tables["submitit"]  # byte for byte, however the runs ran
+    assert list((tmp_path / "submitit/lightning_logs/tiny/agents/raw/seed1/submitit").glob("*_log.out"))  # as SLURM jobs
     out = capsys.readouterr().out
     assert "agents seed=2: running on cores" in out and "runs finished" in out
     log = (tmp_path / "jobs2" / "lightning_logs/tiny/agents/raw/seed2/pipeline.log").read_text()
