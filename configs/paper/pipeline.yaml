@@ -7,13 +7,17 @@
 logs: lightning_logs/paper
 report: reports/paper
 data: data/paper
+# with --launcher slurm, each run's job (submitit's names; add e.g. slurm_partition: gpu): a GPU per fit
+resources: {timeout_min: 2880, nodes: 1, tasks_per_node: 1, gpus_per_node: 1, cpus_per_task: 8, mem_gb: 64}
 stages:
   - name: synth
     run: synth --config configs/paper/synth.yaml --out {data}
+    resources: {gpus_per_node: 0, cpus_per_task: 16, mem_gb: 32}
     done: ["{data}/recordings", "{data}/corl2017/SeqTrain", "{data}/corl2017/SeqVal"]
   - name: prepare
     after: [synth]
     run: prepare --config configs/paper/prepare.yaml --root {data} --cache {data}/gaze_cache
+    resources: {gpus_per_node: 0, cpus_per_task: 16, mem_gb: 32}
     done: ["{data}/gaze_cache/index.json", "{data}/gaze_cache/mean_map.h5"]
   - name: gaze_branches
     after: [prepare]
@@ -54,4 +58,5 @@ stages:
     args: [--seed_everything, "{seed}", --data.init_args.root, "{data}/corl2017"]
     foreach: {agent: [raw, hard, soft, baseline, dual, dual_raw], seed: [1, 2, 3]}
   - name: report
+    resources: {gpus_per_node: 0, cpus_per_task: 2, mem_gb: 8, timeout_min: 60}
     run: report --config configs/paper/report.yaml --logs {logs} --out {report} --cil_root {data}/corl2017
