@@ -18,8 +18,10 @@ COMMANDS: dict[str, str] = {
     "prepare": "gazeattn.data.prepare:prepare",
     "table1": "gazeattn.reports.table1:table1",
     "table2": "gazeattn.reports.table2:table2",
+    "table3": "gazeattn.reports.table3:table3",
     "demo": "gazeattn.pipeline:demo",
     "report": "gazeattn.reports.report:report",
+    "drive": "gazeattn.driving.drive:drive",
 }
 
 LIGHTNING_SUBCOMMANDS = ("fit", "validate", "test", "predict")
@@ -59,11 +61,14 @@ def lightning_main(args: list[str] | None = None, run: bool = True):
             _count_first(parser)
 
         def before_instantiate_classes(self) -> None:
-            """An unset trainer precision becomes the machine's (gazeattn.precision): bf16-mixed where the device
-            computes bf16 natively, 32-true elsewhere; `--trainer.precision 32-true` still wins."""
+            """An unset trainer precision becomes the machine's for the task's model (gazeattn.precision): for the
+            agents bf16-mixed where the device computes bf16 natively, 32-true elsewhere and for the gaze models;
+            `--trainer.precision 32-true` still wins."""
             config = self.config[self.subcommand] if self.subcommand else self.config
             if config.trainer.precision is None and isinstance(config.trainer.accelerator, str):
-                config.trainer.precision = precision_for(config.trainer.accelerator)
+                module, _, name = config.model.class_path.rpartition(".")
+                task = getattr(importlib.import_module(module), name)  # its model_kind: "agent" or "gaze"
+                config.trainer.precision = precision_for(config.trainer.accelerator, getattr(task, "model_kind", "agent"))
 
     return GazeattnCLI(
         LightningModule,

@@ -1,12 +1,13 @@
 """The numeric precision and memory format a fit should use on the hardware it runs on (issue 14).
 
-bf16 mixed precision (`Trainer(precision="bf16-mixed")`) where the device computes bf16 natively: CPUs with
-AMX-BF16 or AVX512-BF16 (through oneDNN) and CUDA GPUs with native bf16 (Ampere and later; emulated
-bf16 does not count). Everywhere else "32-true": a CPU without native bf16 runs bf16 slower than fp32, so
-a user on an older machine must not get it. Channels-last only where it was measured to help
-(benchmarks/bench_agent_step.py, on a 2-core CPU with AMX-BF16): the gaze models' C3D convs (bf16 step
-2.3-2.6x fp32 in channels-last-3d, 1.4-1.6x without); not the agents, where it gained nothing consistent
-(demo width within 3%; paper width -12% to +10%; batch norm over 4 channels runs 3-4x slower in it).
+The agents train in bf16 mixed precision (`Trainer(precision="bf16-mixed")`) where the device computes bf16
+natively: CPUs with AMX-BF16 or AVX512-BF16 (through oneDNN) and CUDA GPUs with native bf16 (Ampere and later;
+emulated bf16 does not count). Everywhere else "32-true": a CPU without native bf16 runs bf16 slower than fp32,
+so a user on an older machine must not get it. The gaze models stay "32-true" (see `precision_for`).
+Channels-last only where it was measured to help (benchmarks/bench_agent_step.py, on a 2-core CPU with
+AMX-BF16): the gaze models' C3D convs (fp32 step 1.5-1.6x in channels-last-3d; bf16 2.0-2.5x); not the agents,
+where it gained nothing consistent (demo width within 3%; paper width -12% to +10%; batch norm over 4
+channels runs 3-4x slower in it).
 Unmeasured devices keep the default format.
 """
 
@@ -87,8 +88,13 @@ def bf16_native(accelerator: str = AUTO) -> bool:
     return cpu_bf16_native() if kind == "cpu" else cuda_bf16_native() if kind == "cuda" else False
 
 
-def precision_for(accelerator: str = AUTO) -> str:
-    """The Lightning precision string for `accelerator`: "bf16-mixed" where bf16 is native, else "32-true"."""
+def precision_for(accelerator: str = AUTO, model: ModelKind = "agent") -> str:
+    """The Lightning precision string for training `model` on `accelerator`: the agents "bf16-mixed" where bf16 is
+    native, else "32-true"; the gaze models always "32-true": bf16 maps hold 8 bits of mantissa, and the small
+    differences KLD measures vanish in them (two seeds' demo branches after a few steps gave the same test
+    KLD to 8 digits in bf16, different ones in fp32); channels-last buys them 1.5x instead."""
+    if model == "gaze":
+        return FP32
     return BF16 if bf16_native(accelerator) else FP32
 
 
@@ -112,13 +118,13 @@ def choose(accelerator: str = AUTO, model: ModelKind = "agent") -> Choice:
     """The precision and memory format for training `model` ("agent" or "gaze") on `accelerator`."""
     if model not in ("agent", "gaze"):
         raise ValueError(f"model: expected 'agent' or 'gaze', got {model!r}")
-    return Choice(precision_for(accelerator), channels_last_for(accelerator, model))
+    return Choice(precision_for(accelerator, model), channels_last_for(accelerator, model))
 
 
-def resolve_precision(requested: str | int | None, accelerator: str = AUTO) -> str | int:
-    """A Trainer precision: `precision_for(accelerator)` for None or "auto", anything else as given."""
+def resolve_precision(requested: str | int | None, accelerator: str = AUTO, model: ModelKind = "agent") -> str | int:
+    """A Trainer precision: `precision_for(accelerator, model)` for None or "auto", anything else as given."""
     if requested is None or (isinstance(requested, str) and requested.lower() == AUTO):
-        return precision_for(accelerator)
+        return precision_for(accelerator, model)
     return requested
 
 

@@ -25,7 +25,7 @@ def _batch(args: list[str], size: int) -> list[str]:
 
 def test_saliency_fit_and_test_under_ddp_equal_one_process(tmp_path):
     cache, logs = gaze_cache(tmp_path), tmp_path / "logs"
-    runs = logs / "demo_gaze" / "rgb_branch"
+    runs = logs / "demo"
     assert main(["fit", *_batch(saliency_args(cache, logs, steps=4, version="one"), 4)]) == 0
     run_cli("fit", _batch(saliency_args(cache, logs, steps=4, version="ddp"), 2), processes=2)
     ckpts = {v: runs / v / "checkpoints" / "last.ckpt" for v in ("one", "ddp")}
@@ -44,7 +44,7 @@ def test_saliency_fit_and_test_under_ddp_equal_one_process(tmp_path):
             assert main(["test", *args]) == 0
         else:
             run_cli("test", args, processes=processes, timeout=120)
-        rows[version] = read_row(runs / f"{version}_test" / "table1_row.csv")
+        rows[version] = read_row(runs / ckpt / "table1_row.csv")  # written into the run it tests, read at once
     assert rows["one"]["frames"] == rows["one_ddp"]["frames"] == 8 and len(rows["one"]) > 10  # 4 per rank
     for key, value in rows["one"].items():
         assert rows["one_ddp"][key] == pytest.approx(value, rel=1e-5, abs=1e-6), key  # the same model
@@ -53,15 +53,16 @@ def test_saliency_fit_and_test_under_ddp_equal_one_process(tmp_path):
 
 def test_agent_fit_and_test_under_ddp(tmp_path):
     cil, logs = cil_root(tmp_path), tmp_path / "logs"
-    runs = logs / "agents" / "raw"
+    runs = logs / "demo"
     run_cli("fit", _batch(agent_args(cil, logs, steps=4, version="ddp"), 4), processes=2)
     ddp = torch.load(runs / "ddp" / "checkpoints" / "last.ckpt", weights_only=True)
     assert ddp["global_step"] == 4  # batch norm and dropout act per rank: weights are not those of one process
 
     ckpt = str(runs / "ddp" / "checkpoints" / "last.ckpt")
     assert main(["test", *agent_args(cil, logs, version="one_test"), "--ckpt_path", ckpt]) == 0
+    a = read_row(runs / "ddp" / "table2_row.csv")  # written into the run it tests
     run_cli("test", [*agent_args(cil, logs, version="ddp_test"), "--ckpt_path", ckpt], processes=2)
-    a, b = (read_row(runs / v / "table2_row.csv") for v in ("one_test", "ddp_test"))
+    b = read_row(runs / "ddp" / "table2_row.csv")
     assert len(a) > 5 and a["step"] == b["step"] == 4
     for key, value in a.items():
         assert b[key] == pytest.approx(value, rel=1e-5, abs=1e-7), key

@@ -10,8 +10,8 @@ from reliability_helpers import agent_args, cil_root, gaze_cache, read_row, sali
 from gazeattn.cli import main
 
 TASKS = {
-    "agent": (cil_root, agent_args, Path("agents") / "raw", "table2_row.csv", ["--data.init_args.augment", "true"]),
-    "saliency": (gaze_cache, saliency_args, Path("demo_gaze") / "rgb_branch", "table1_row.csv", []),
+    "agent": (cil_root, agent_args, Path("demo"), "table2_row.csv", ["--data.init_args.augment", "true"]),
+    "saliency": (gaze_cache, saliency_args, Path("demo"), "table1_row.csv", []),
 }
 
 
@@ -26,7 +26,7 @@ def test_same_seed_same_test_metrics(tmp_path, task):
         ckpt = logs / name / version / "checkpoints" / "last.ckpt"
         assert main(["test", *args, "--trainer.logger.init_args.version", f"{version}_test",
                      "--ckpt_path", str(ckpt)]) == 0  # fmt: skip
-        rows[version] = read_row(logs / name / f"{version}_test" / row_file)
+        rows[version] = read_row(logs / name / version / row_file)  # written into the run it tests
         rows[version].pop("seed", None)
     assert len(rows["a"]) > 5
     assert rows["a"] == rows["b"]  # bit for bit, not within a tolerance

@@ -43,11 +43,11 @@ def test_a_cpu_without_native_bf16_keeps_fp32(cpu):
 
 
 @pytest.mark.parametrize(("amx", "avx512_bf16"), [(True, False), (False, True), (True, True)])
-def test_amx_or_avx512_bf16_gives_bf16_mixed_and_channels_last_for_the_gaze_models(cpu, amx, avx512_bf16):
+def test_amx_or_avx512_bf16_gives_the_agents_bf16_mixed_and_the_gaze_models_channels_last(cpu, amx, avx512_bf16):
     cpu(amx=amx, avx512_bf16=avx512_bf16)
-    assert precision_for("cpu") == "bf16-mixed"
-    assert choose("cpu", "agent") == Choice("bf16-mixed", False) and choose("auto", "gaze") == Choice("bf16-mixed", True)
-    assert str(choose("cpu", "gaze")) == "bf16-mixed + channels-last" and str(choose("cpu")) == "bf16-mixed"
+    assert precision_for("cpu") == "bf16-mixed" and precision_for("cpu", "gaze") == "32-true"
+    assert choose("cpu", "agent") == Choice("bf16-mixed", False) and choose("auto", "gaze") == Choice("32-true", True)
+    assert str(choose("cpu", "gaze")) == "32-true + channels-last" and str(choose("cpu")) == "bf16-mixed"
 
 
 def test_no_bf16_without_onednn(cpu):
@@ -71,7 +71,7 @@ def test_the_detectors_read_cpuinfo_flags_then_the_torch_helpers_then_say_no(mon
 def test_cuda_bf16_only_when_native_never_emulated(gpu):
     gpu(native=True)
     assert precision_for("gpu") == "bf16-mixed" and precision_for("cuda") == "bf16-mixed"
-    assert precision_for("auto") == "bf16-mixed" and choose("auto", "gaze") == Choice("bf16-mixed", False)
+    assert precision_for("auto") == "bf16-mixed" and choose("auto", "gaze") == Choice("32-true", False)
     gpu(native=False, emulated=True)  # e.g. a V100: torch reports emulated bf16, which runs slower
     assert precision_for("cuda") == "32-true"
 
@@ -133,8 +133,8 @@ def test_channels_last_3d_for_the_gaze_convs():
 @pytest.mark.parametrize(("native", "flag", "expected"), [(True, [], "bf16-mixed"), (False, [], "32-true"),
                                                           (True, ["--trainer.precision", "32-true"], "32-true")])
 def test_the_cli_gives_an_unset_precision_the_machines_choice(tmp_path, monkeypatch, native, flag, expected):
-    """`gazeattn fit` without --trainer.precision trains in bf16 where the CPU computes it natively, in fp32
-    elsewhere; an explicit precision is kept."""
+    """`gazeattn fit` of an agent without --trainer.precision trains in bf16 where the CPU computes it natively,
+    in fp32 elsewhere; an explicit precision is kept."""
     from config_helpers import fit_configs
     from driving_helpers import write_cil_root
 
@@ -145,3 +145,17 @@ def test_the_cli_gives_an_unset_precision_the_machines_choice(tmp_path, monkeypa
     args = [*fit_configs("agents/raw/seed1"), "--data.init_args.root", str(root), "--trainer.logger", "false", *flag]
     cli = lightning_main(args, run=False)
     assert cli.trainer.precision == expected
+
+
+def test_the_cli_keeps_the_gaze_models_in_fp32(tmp_path, monkeypatch):
+    """A gaze fit gets 32-true on a CPU with native bf16 too (see gazeattn.precision.precision_for)."""
+    from config_helpers import fit_configs
+    from reliability_helpers import gaze_cache
+
+    from gazeattn.cli import lightning_main
+
+    monkeypatch.setattr(precision, "cpu_bf16_native", lambda: True)
+    cache = gaze_cache(tmp_path)
+    cli = lightning_main([*fit_configs("gaze/rgb_branch"), "--data.init_args.cache", str(cache),
+                          "--trainer.logger", "false"], run=False)
+    assert cli.trainer.precision == "32-true"

@@ -26,9 +26,9 @@ from gazeattn.data.prepare import prepare
 from gazeattn.data.resumable import EpochSampler, reseed
 
 TASKS = {
-    # name: (data, arguments, log folder name, Table row file)
-    "agent": (cil_root, agent_args, Path("agents") / "raw", "table2_row.csv"),
-    "saliency": (gaze_cache, saliency_args, Path("demo_gaze") / "rgb_branch", "table1_row.csv"),
+    # name: (data, arguments, log folder name (the demo overlays'), Table row file)
+    "agent": (cil_root, agent_args, Path("demo"), "table2_row.csv"),
+    "saliency": (gaze_cache, saliency_args, Path("demo"), "table1_row.csv"),
 }
 
 
@@ -57,7 +57,7 @@ def test_killed_fit_resumes_to_the_same_weights_and_test_metrics(tmp_path, task)
     rows = {}
     for version, ckpt in (("whole", whole), ("cut", last)):
         assert main(["test", *make_args(data, logs, version=f"{version}_test"), "--ckpt_path", str(ckpt)]) == 0
-        rows[version] = read_row(runs / f"{version}_test" / row_file)
+        rows[version] = read_row(runs / version / row_file)  # written into the run it tests
     assert rows["whole"].keys() == rows["cut"].keys() and len(rows["whole"]) > 5
     for key, value in rows["whole"].items():
         assert rows["cut"][key] == pytest.approx(value, abs=1e-5), key

@@ -23,6 +23,8 @@ class AttentionPredictor(LightningModule):
     predict_step returns {"attention": (B, 88, 200) float in [0, 1] (max-scaled), "sidecar", "row"}.
     """
 
+    model_kind = "gaze"  # gazeattn.precision: fp32, as the gaze model was trained
+
     def __init__(self, model: nn.Module, checkpoint: str) -> None:
         """checkpoint: a SaliencyTask checkpoint of `model`'s class, or its run folder (loaded with weights_only=True)."""
         super().__init__()
