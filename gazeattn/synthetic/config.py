@@ -78,6 +78,9 @@ class CilSpec:
     Expert episodes drive routes of route_m metres (uniform in the range) to their end, and follow one another
     across files; each run of `chunk_files` files is one independent stream (a unit of work and of resume).
     noise_rate: steering-noise events per second on the executed controls (0 turns the noise off).
+    balance_turns: plan each stream's routes so that its junctions give left, right and straight equally often
+    (each junction takes the least-given command it allows, ties at random); off, every junction's move is drawn
+    uniformly, and a few-file split may hold almost no turns to one side.
     """
 
     fps: float = 10.0
@@ -90,6 +93,7 @@ class CilSpec:
     chunk_files: int = 4
     route_m: tuple[float, float] = (250.0, 600.0)
     noise_rate: float = 0.1
+    balance_turns: bool = False
     train: list[CilSet] = field(default_factory=lambda: [CilSet()])
     val: list[CilSet] = field(default_factory=lambda: [CilSet()])
     weathers: list[str] = field(default_factory=lambda: list(ALL_WEATHERS))

@@ -14,7 +14,7 @@ from gazeattn.synthetic.config import CilSpec, Mount, Population, RecordingSpec
 from gazeattn.synthetic.infractions import lane_shares
 from gazeattn.synthetic.observer import Glance, Observer
 from gazeattn.synthetic.render import Renderer, camera_pose
-from gazeattn.synthetic.route import STOP_BEFORE_NODE
+from gazeattn.synthetic.route import STOP_BEFORE_NODE, plan_route
 from gazeattn.synthetic.town import Town, build_town
 from gazeattn.synthetic.weather import Weather, get_weather
 from gazeattn.synthetic.world import Frame, World
@@ -41,11 +41,14 @@ def town(name: str, seed: int) -> Town:
 
 
 def _world(tw: Town, rng: np.random.Generator, pop: Population, route_m: float, noise_rate: float,
-           horizon_s: float, lead_in: float | None = None, red_for: float | None = None) -> World:
+           horizon_s: float, lead_in: float | None = None, red_for: float | None = None,
+           tally: dict[int, int] | None = None) -> World:
+    """An episode's World; with a tally its route is planned balancing the junction commands (see plan_route)."""
     n_veh = int(rng.integers(pop.vehicles[0], pop.vehicles[1] + 1))
     n_ped = int(rng.integers(pop.pedestrians[0], pop.pedestrians[1] + 1))
+    route = plan_route(tw, rng, route_m, tally=tally) if tally is not None else None
     return World(tw, rng, route_m, n_veh, n_ped, noise_rate=noise_rate, horizon_s=horizon_s, lead_in=lead_in,
-                 red_for=red_for)
+                 red_for=red_for, route=route)
 
 
 @dataclass
@@ -146,11 +149,12 @@ def cil_stream(key: str, town_name: str, spec: CilSpec, mount: Mount, pop: Popul
     tw = town(town_name, seed)
     dt = 1.0 / spec.fps
     done = 0
+    tally: dict[int, int] | None = {} if spec.balance_turns else None  # the stream's junction commands so far
     while done < frames:
         weather = get_weather(spec.weathers[int(rng.integers(len(spec.weathers)))])
         route_m = float(rng.uniform(*spec.route_m))
         max_frames = int(route_m / 1.5 * spec.fps)  # an expert slower than 1.5 m/s on average is stuck
-        world = _world(tw, rng, pop, route_m, spec.noise_rate, horizon_s=max_frames / spec.fps + 10.0)
+        world = _world(tw, rng, pop, route_m, spec.noise_rate, horizon_s=max_frames / spec.fps + 10.0, tally=tally)
         camera, contacts = CilCamera(tw, spec, mount, weather), Contacts(world)
         rain = rng_for(seed, f"cil-rain/{key}/{done}")
         for k in range(max_frames):

@@ -94,9 +94,24 @@ def _resample(poly: np.ndarray, cum: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return pts, np.unwrap(np.arctan2(d[:, 1], d[:, 0])), s
 
 
+def _turn_command(town: Town, prev: int, cur: int, nxt: int) -> int:
+    """COMMAND_INDEX of the move prev -> cur -> nxt: straight, right or left."""
+    p = town.nodes[cur]
+    d_in = (p - town.nodes[prev]) / np.linalg.norm(p - town.nodes[prev])
+    d_out = (town.nodes[nxt] - p) / np.linalg.norm(town.nodes[nxt] - p)
+    cross = d_in[0] * d_out[1] - d_in[1] * d_out[0]
+    if abs(cross) < 0.5:
+        return COMMAND_INDEX["straight"]
+    return COMMAND_INDEX["right"] if cross > 0 else COMMAND_INDEX["left"]
+
+
 def plan_route(town: Town, rng: np.random.Generator, length: float, start: tuple[int, int] | None = None,
-               start_offset: float | None = None) -> Route:
-    """A route of about `length` metres of random turns (no U-turns) from a point on edge `start` (from, to)."""
+               start_offset: float | None = None, tally: dict[int, int] | None = None) -> Route:
+    """A route of about `length` metres of random turns (no U-turns) from a point on edge `start` (from, to).
+
+    tally: junction commands given so far (COMMAND_INDEX -> count), updated with this route's; when given, each
+    junction takes the move whose command is least counted (ties drawn at random), so turns stay balanced.
+    """
     if start is None:
         a, c = town.edges[rng.integers(len(town.edges))]
         start = (a, c) if rng.random() < 0.5 else (c, a)
@@ -109,25 +124,28 @@ def plan_route(town: Town, rng: np.random.Generator, length: float, start: tuple
     marks = []  # (poly index of entry, poly index of exit, node, command, light row)
     total = span - start_offset
     light_row = {int(o): k for k, o in enumerate(town.light_obj)}
+    planned = dict(tally) if tally is not None else {}
     while total < length + 2 * TURN_IN:
         options = [m for m in town.neighbours[cur] if m != prev] or [prev]
+        if tally is not None and town.is_junction(cur) and len(options) > 1:
+            used = [planned.get(_turn_command(town, prev, cur, m), 0) for m in options]
+            options = [m for m, n in zip(options, used, strict=True) if n == min(used)]
         nxt = options[rng.integers(len(options))]
         p = town.nodes[cur]
         d_in = (p - town.nodes[prev]) / np.linalg.norm(p - town.nodes[prev])
         d_out = (town.nodes[nxt] - p) / np.linalg.norm(town.nodes[nxt] - p)
         entry = p - d_in * TURN_IN + right_of(d_in) * LANE
         exit_ = p + d_out * TURN_IN + right_of(d_out) * LANE
-        cross = d_in[0] * d_out[1] - d_in[1] * d_out[0]
+        command = _turn_command(town, prev, cur, nxt)
         i0 = len(poly)
-        if abs(cross) < 0.5:
+        if command == COMMAND_INDEX["straight"]:
             poly += [entry, exit_]
-            command = COMMAND_INDEX["straight"]
         else:
             corner = entry + d_in * float(np.dot(exit_ - entry, d_in))
             poly += list(_bezier(entry, corner, exit_))
-            command = COMMAND_INDEX["right"] if cross > 0 else COMMAND_INDEX["left"]
         if town.is_junction(cur):
             marks.append((i0, len(poly) - 1, cur, command, light_row[town.lights[(prev, cur)]]))
+            planned[command] = planned.get(command, 0) + 1
         total += float(np.linalg.norm(town.nodes[nxt] - p))
         prev, cur = cur, nxt
     d_last = (town.nodes[cur] - town.nodes[prev]) / np.linalg.norm(town.nodes[cur] - town.nodes[prev])
@@ -143,4 +161,6 @@ def plan_route(town: Town, rng: np.random.Generator, length: float, start: tuple
         for i0, i1, n, cmd, lr in marks
         if cum[i1] <= s[-1]
     ]
+    for j in junctions if tally is not None else ():  # only the junctions the route keeps count
+        tally[j.command] = tally.get(j.command, 0) + 1
     return Route(pts, heading, s, curvature=np.gradient(heading) / STEP, junctions=junctions)
