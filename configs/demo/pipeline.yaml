@@ -56,14 +56,15 @@ stages:
       predict --config configs/predict/attention.yaml --config configs/demo/attention.yaml
       --model.init_args.checkpoint {logs}/gaze/intention
       --data.init_args.root {data}/corl2017 --data.init_args.cache {data}/gaze_cache
-  # 5. the five agents and the dual-branch capacity control (dual_raw), three seeds each
+  # 5. the five agents, three seeds each (the capacity control dual_raw: configs/paper; 3 more dual-size runs
+  #    would take the demo past 20 minutes here)
   - name: agents
     after: [attention]
     fit: [configs/trainer/agent.yaml, configs/data/driving.yaml, "configs/agents/{agent}.yaml",
           configs/demo/agents.yaml]
     run_name: agents/{agent}/seed{seed}
     args: [--seed_everything, "{seed}", --data.init_args.root, "{data}/corl2017"]
-    foreach: {agent: [raw, hard, soft, baseline, dual, dual_raw], seed: [1, 2, 3]}
+    foreach: {agent: [raw, hard, soft, baseline, dual], seed: [1, 2, 3]}
   # 6. the report: tables, figures, the paper's claims against the measured numbers
   - name: report
     run: report --config configs/demo/report.yaml --logs {logs} --out {report} --cil_root {data}/corl2017

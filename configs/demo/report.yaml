@@ -3,7 +3,7 @@ logs: lightning_logs/demo
 out: reports/demo
 gaze_runs: [gaze/mean_map, gaze/deepgaze, gaze/mlnet, gaze/rmdn, gaze/rgb_branch, gaze/flow_branch,
             gaze/fusion, gaze/intention]
-agents: [raw, baseline, hard, soft, dual, dual_raw]
+agents: [raw, baseline, hard, soft, dual]
 seeds: [1, 2, 3]
 agent_run: agents/{agent}/seed{seed}
 examples_run: gaze/intention

@@ -37,8 +37,9 @@ cil:
   chunk_files: 4
   route_m: [150, 350]
   noise_rate: 0.1
+  balance_turns: true   # every command well represented: 16 uniform files held 2.8% left-turn frames
   train:
-    - {town: Town01, files: 16}
+    - {town: Town01, files: 60}   # 12,000 frames: the agents beat the image-blind predictor (3,200 did not)
   val:
     - {town: Town01, files: 3}
     - {town: Town02, files: 3}
