@@ -110,7 +110,7 @@ class Pipeline:
                 log.write(f"$ gazeattn {shlex.join(argv)}\n")
                 log.flush()
                 code = subprocess.call([sys.executable, "-m", "gazeattn", *argv], stdout=log, stderr=subprocess.STDOUT,
-                                       env=job_env(job.cpus, os.getpid()))
+                                       env=job_env(job.cpus, os.getpid(), self.threads))
         if code:
             where = f" (log: {job.log})" if job is not None and job.cpus is not None else ""
             raise GazeattnError(f"stage command failed (exit {code}): gazeattn {shlex.join(argv)}{where}")
@@ -174,23 +174,28 @@ class Pipeline:
             return
         # cluster jobs: as many at once as are ready; here: one share of the cores each
         free = [None] * len(jobs) if self.launcher != "local" else core_sets(parallel)
-        waiting, running, finished = list(jobs), {}, 0
+        waiting, running, held, finished = list(jobs), {}, {}, 0
         failures: list[BaseException] = []
         with cf.ThreadPoolExecutor(len(free)) as pool:
             while waiting or running:
                 stages_left = {j.stage.name for j in waiting} | {j.stage.name for j in running.values()}
-                for job in [j for j in waiting if not (j.after & stages_left)] if not failures else []:
+                ready = [j for j in waiting if not (j.after & stages_left)] if not failures else []
+                for job in ready:
                     if not free:
                         break
+                    # a run that everything else waits for (synth, prepare, the attention maps) gets every core
+                    shares = free[:] if len(ready) == 1 and not running else free[:1]
+                    free = free[len(shares):]
                     waiting.remove(job)
-                    job.cpus = free.pop(0)
-                    running[pool.submit(self._report, job, lambda job=job: self.run_job(job))] = job
+                    job.cpus = None if shares[0] is None else [c for share in shares for c in share]
+                    future = pool.submit(self._report, job, lambda job=job: self.run_job(job))
+                    running[future], held[future] = job, shares
                 if not running:
                     break
                 done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
                 for future in done:
                     job = running.pop(future)
-                    free.append(job.cpus)
+                    free += held.pop(future)
                     finished += 1
                     if future.exception() is not None:
                         failures.append(future.exception())

@@ -22,17 +22,18 @@ def loader_workers(requested: int) -> int:
 
 
 # --- a pipeline job's share of the machine ----------------------------------------------------------------
-CPUS_ENV = "GAZEATTN_CPUS"  # a job's cores, e.g. "0,1": its affinity, intra-op threads and loader-worker cap
+CPUS_ENV = "GAZEATTN_CPUS"  # a job's cores, e.g. "0,1": its affinity and loader-worker cap
+THREADS_ENV = "GAZEATTN_THREADS"  # a job's torch intra-op threads (default: one per core)
 PARENT_ENV = "GAZEATTN_PARENT_PID"  # the pipeline that started the job: the job dies with it
 PR_SET_PDEATHSIG = 1  # prctl option (linux/prctl.h)
 
 
-def job_env(cpus: list[int], parent: int) -> dict[str, str]:
-    """The environment of a pipeline job run on `cpus` (the variables `adopt_job_share` reads, and the thread
-    counts of OpenMP and MKL, which torch reads when it starts)."""
-    threads = str(len(cpus))
-    return {**os.environ, CPUS_ENV: ",".join(map(str, cpus)), PARENT_ENV: str(parent),
-            "OMP_NUM_THREADS": threads, "MKL_NUM_THREADS": threads}
+def job_env(cpus: list[int], parent: int, threads: int | None = None) -> dict[str, str]:
+    """The environment of a pipeline job run on `cpus` with `threads` intra-op threads (default: one per core):
+    the variables `adopt_job_share` reads, and the thread counts of OpenMP and MKL, which torch reads at start."""
+    n = str(threads or len(cpus))
+    return {**os.environ, CPUS_ENV: ",".join(map(str, cpus)), THREADS_ENV: n, PARENT_ENV: str(parent),
+            "OMP_NUM_THREADS": n, "MKL_NUM_THREADS": n}
 
 
 def die_with_parent(parent: int) -> None:
@@ -51,7 +52,7 @@ def die_with_parent(parent: int) -> None:
 
 def adopt_job_share() -> None:
     """In a process a pipeline started as a job: keep to its cores (affinity, so loader workers and
-    `available_cores` follow), use as many intra-op threads, and die with the pipeline."""
+    `available_cores` follow), use its intra-op threads, and die with the pipeline."""
     cpus = os.environ.get(CPUS_ENV)
     if cpus:
         cores = [int(c) for c in cpus.split(",")]
@@ -59,7 +60,7 @@ def adopt_job_share() -> None:
             os.sched_setaffinity(0, cores)
         import torch
 
-        torch.set_num_threads(len(cores))
+        torch.set_num_threads(int(os.environ.get(THREADS_ENV) or len(cores)))
     parent = os.environ.get(PARENT_ENV)
     if parent:
         die_with_parent(int(parent))
