@@ -30,8 +30,9 @@ STEPS = ["--trainer.max_steps", "1", "--trainer.val_check_interval", "1", "--tra
 GAZE = [*STEPS, "--data.init_args.batch_size", "1"]
 AGENTS = [*STEPS, "--data.init_args.batch_size", "2"]
 PREDICT = ["--data.init_args.batch_size", "4", "--trainer.enable_progress_bar", "false"]
+REPORT = ["--mask_frame", "3"]  # the frame of Figure 4: the tiny SeqVal has 12
 OVERRIDES = {"synth": SYNTH, "gaze_branches": GAZE, "gaze_fusion": GAZE, "gaze_intention": GAZE,
-             "gaze_baselines": GAZE, "attention": PREDICT, "agents": AGENTS}
+             "gaze_baselines": GAZE, "attention": PREDICT, "agents": AGENTS, "report": REPORT}
 GAZE_RUNS = ("rgb_branch", "flow_branch", "fusion", "intention", "mean_map", "mlnet", "rmdn", "deepgaze")
 
 
@@ -77,4 +78,5 @@ def test_the_readme_scaling_up_commands_run_as_written(workspace):
     logs = workspace / "lightning_logs" / "paper"
     assert (logs / "gaze" / "intention" / TABLE1_ROW).is_file()
     assert (logs / "agents" / "dual" / "seed1" / TABLE2_ROW).is_file()
-    assert Path("reports/paper/table2.md").read_text().count("| dual |") == 1
+    table2 = Path("reports/paper/table2.md").read_text()
+    assert "| dual | 1 |" in table2 and "| blind_mean | 1 |" in table2  # one seed, against the image-blind floor

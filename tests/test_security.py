@@ -68,6 +68,9 @@ def test_every_loader_in_the_package_is_pickle_free():
         assert "import pickle" not in text and "import dill" not in text, path
     assert calls, "the pattern finds nothing: it is broken"
     for name, func, line in calls:
+        if func.startswith("subprocess."):  # the pipeline's jobs: this Python on an argument list, never a shell
+            assert name == "pipeline.py" and "[sys.executable, " in line and "shell" not in line, (name, line)
+            continue
         assert func == "torch.load" and "weights_only=True" in line, (name, line)
 
 
