@@ -92,6 +92,13 @@ def test_command_stage_configs_parse_and_use_the_pipeline_roots(pipeline, comman
         assert Path(alone["model"]["init_args"]["checkpoint"]) == logs / "gaze" / "intention"
         assert Path(alone["data"]["init_args"]["root"]) == data / "corl2017"
         assert Path(alone["data"]["init_args"]["cache"]) == data / "gaze_cache"
+    elif argv[0] == "drive":
+        assert (Path(alone["out"]), Path(alone["corl2017"])) == (logs / "drive", data / "corl2017")
+        assert Path(alone["gaze"]) == logs / "gaze" / "intention"
+        assert f"{logs}/agents/*/seed*" in alone["agents"]
+    elif argv[0] == "table3":
+        assert [Path(p) for p in alone["episodes"]] == [logs / "drive"]
+        assert Path(alone["out"]).parent == Path(roots["report"])
     elif argv[0] == "report":
         assert (Path(alone["logs"]), Path(alone["out"])) == (logs, Path(roots["report"]))
         assert Path(alone["cil_root"]) == data / "corl2017"
@@ -109,7 +116,17 @@ def test_every_config_file_is_used_by_a_pipeline():
                 argv = shlex.split(expander.fill(stage.run, extra))
                 used |= {ROOT / argv[i + 1] for i, a in enumerate(argv) if a == "--config"}
     unused = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "configs").rglob("*.yaml") if p not in used)
-    assert unused == ["configs/gaze/intention_rgb_branch.yaml"]  # the RGB-only ablation: parsed below
+    # parsed below: the RGB-only ablation, and the closed loop (no pipeline stage yet: the demo's budget)
+    assert unused == ["configs/demo/drive.yaml", "configs/gaze/intention_rgb_branch.yaml", "configs/paper/drive.yaml"]
+
+
+@pytest.mark.parametrize("size", ["demo", "paper"])
+def test_the_drive_configs_parse_and_use_their_pipelines_roots(size, capsys):
+    roots = _roots(f"configs/{size}/pipeline.yaml")
+    printed = _printed(["drive", "--config", str(ROOT / f"configs/{size}/drive.yaml")], capsys)
+    logs, data = Path(roots["logs"]), Path(roots["data"])
+    assert (Path(printed["out"]), Path(printed["corl2017"])) == (logs / "drive", data / "corl2017")
+    assert Path(printed["gaze"]) == logs / "gaze" / "intention" and f"{logs}/agents/*/seed*" in printed["agents"]
 
 
 def test_the_rgb_only_intention_ablation_parses(capsys):

@@ -28,6 +28,45 @@ from gazeattn.flow import dequantise_flow, farneback, quantise_flow, resize_flow
 from gazeattn.workers import loader_workers
 
 
+def clip_frame(hires: np.ndarray, full_size: int, coarse_size: int) -> dict[str, np.ndarray]:
+    """One frame (H, W, 3) uint8 as the gaze model sees it: `rgb_full` (Hf, Wf, 3) and `rgb_coarse` (Hc, Wc, 3)
+    uint8, resized as the gaze cache resizes its frames."""
+    full = gaze_cache.resize_frame(hires, full_size)
+    return {"rgb_full": full, "rgb_coarse": gaze_cache.resize_frame(full, coarse_size)}
+
+
+def clip_flow(prev_full: np.ndarray | None, full: np.ndarray, coarse_size: int, farneback_params: dict,
+              flow_quant: float) -> dict[str, np.ndarray]:
+    """Farneback flow from `prev_full` to `full` (the `rgb_full` frames; None: an episode's first frame, zero flow
+    as the cache) at full and coarse size, in pixels, quantised as the cache stores it: `flow_full`, `flow_coarse`
+    (H, W, 2) float32."""
+    if prev_full is None:
+        flow = np.zeros((*full.shape[:2], 2), np.float32)
+    else:
+        flow = farneback(prev_full, full, **farneback_params)
+    coarse = resize_flow(flow, coarse_size, coarse_size)
+    return {"flow_full": dequantise_flow(quantise_flow(flow, flow_quant), flow_quant),
+            "flow_coarse": dequantise_flow(quantise_flow(coarse, flow_quant), flow_quant)}
+
+
+def clip_tensors(frames: Sequence[dict[str, np.ndarray]] | None, flows: Sequence[dict[str, np.ndarray]] | None,
+                 flow_scale: float) -> dict[str, torch.Tensor]:
+    """The gaze sample of a clip, oldest first (the last is the current frame): `rgb_coarse` (3, T, Hc, Wc),
+    `rgb_last` (3, Hf, Wf) in [0, 1] from `clip_frame`s, `flow_coarse` (2, T, Hc, Wc), `flow_last` (2, Hf, Wf)
+    divided by flow_scale from `clip_flow`s (None: that domain left out)."""
+    sample = {}
+    if frames is not None:
+        coarse = np.stack([f["rgb_coarse"] for f in frames])  # (T, Hc, Wc, 3) uint8
+        sample["rgb_coarse"] = torch.from_numpy(coarse).permute(3, 0, 1, 2).float().div_(255.0)
+        sample["rgb_last"] = torch.from_numpy(frames[-1]["rgb_full"]).permute(2, 0, 1).float().div_(255.0)
+    if flows is not None:
+        coarse = np.stack([f["flow_coarse"] for f in flows]) / np.float32(flow_scale)
+        sample["flow_coarse"] = torch.from_numpy(coarse).permute(3, 0, 1, 2).contiguous()
+        last = flows[-1]["flow_full"] / np.float32(flow_scale)
+        sample["flow_last"] = torch.from_numpy(last).permute(2, 0, 1).contiguous()
+    return sample
+
+
 @dataclass(frozen=True)
 class Sidecar:
     """One attention file to write: where, for which source file, with how many rows."""
@@ -82,23 +121,15 @@ class DrivingClips(Dataset):
     def _rgb(self, s: int, i: int) -> dict[str, np.ndarray]:
         """Full and coarse frame (uint8) of global row i of split s (memoised: clips overlap)."""
 
-        def make() -> dict[str, np.ndarray]:
-            full = gaze_cache.resize_frame(self.readers[s].hires(i), self.full)
-            return {"rgb_full": full, "rgb_coarse": gaze_cache.resize_frame(full, self.coarse)}
-
-        return self._memoised(("rgb", s, i), make)
+        return self._memoised(("rgb", s, i), lambda: clip_frame(self.readers[s].hires(i), self.full, self.coarse))
 
     def _flow(self, s: int, i: int) -> dict[str, np.ndarray]:
         """Flow from row i-1 to row i at full and coarse size, in pixels, quantised as the cache stores it."""
 
         def make() -> dict[str, np.ndarray]:
-            if i == self.readers[s].index.episode_start[i]:
-                flow = np.zeros((self.full, self.full, 2), np.float32)  # no predecessor, as the cache
-            else:
-                flow = farneback(self._rgb(s, i - 1)["rgb_full"], self._rgb(s, i)["rgb_full"], **self.params)
-            coarse = resize_flow(flow, self.coarse, self.coarse)
-            return {"flow_full": dequantise_flow(quantise_flow(flow, self.quant), self.quant),
-                    "flow_coarse": dequantise_flow(quantise_flow(coarse, self.quant), self.quant)}
+            first = i == self.readers[s].index.episode_start[i]
+            prev = None if first else self._rgb(s, i - 1)["rgb_full"]
+            return clip_flow(prev, self._rgb(s, i)["rgb_full"], self.coarse, self.params, self.quant)
 
         return self._memoised(("flow", s, i), make)
 
@@ -109,17 +140,9 @@ class DrivingClips(Dataset):
         rows = [max(start, j) for j in range(i - self.frames + 1, i + 1)]
         sample = {"command": torch.tensor(int(index.command[i]), dtype=torch.long),
                   "sidecar": torch.tensor(sidecar, dtype=torch.long), "row": torch.tensor(row, dtype=torch.long)}
-        if "rgb" in self.domains:
-            coarse = np.stack([self._rgb(s, j)["rgb_coarse"] for j in rows])  # (T, Hc, Wc, 3) uint8
-            sample["rgb_coarse"] = torch.from_numpy(coarse).permute(3, 0, 1, 2).float().div_(255.0)
-            last = self._rgb(s, i)["rgb_full"]
-            sample["rgb_last"] = torch.from_numpy(last).permute(2, 0, 1).float().div_(255.0)
-        if "flow" in self.domains:
-            coarse = np.stack([self._flow(s, j)["flow_coarse"] for j in rows]) / np.float32(self.flow_scale)
-            sample["flow_coarse"] = torch.from_numpy(coarse).permute(3, 0, 1, 2).contiguous()
-            last = self._flow(s, i)["flow_full"] / np.float32(self.flow_scale)
-            sample["flow_last"] = torch.from_numpy(last).permute(2, 0, 1).contiguous()
-        return sample
+        frames = [self._rgb(s, j) for j in rows] if "rgb" in self.domains else None
+        flows = [self._flow(s, j) for j in rows] if "flow" in self.domains else None
+        return {**sample, **clip_tensors(frames, flows, self.flow_scale)}
 
 
 class ClipBatches(Dataset):

@@ -48,11 +48,16 @@ def sidecar_complete(path: Path, rows: int) -> bool:
         return False
 
 
-def write_sidecar(path: Path, maps: np.ndarray, source: Path, dtype: str) -> None:
-    """Write one sidecar atomically: `attention` (N, 88, 200) from max-scaled float maps in [0, 1]."""
+def stored_maps(maps: np.ndarray, dtype: str) -> np.ndarray:
+    """Max-scaled float maps (..., 88, 200) in [0, 1] as a sidecar stores them: uint8 round(255 * map) or float16."""
     if dtype not in DTYPES:
         raise ValueError(f"dtype: expected uint8 or float16, got {dtype!r}")
-    data = np.rint(np.clip(maps, 0, 1) * 255).astype(np.uint8) if dtype == "uint8" else maps.astype(np.float16)
+    return np.rint(np.clip(maps, 0, 1) * 255).astype(np.uint8) if dtype == "uint8" else maps.astype(np.float16)
+
+
+def write_sidecar(path: Path, maps: np.ndarray, source: Path, dtype: str) -> None:
+    """Write one sidecar atomically: `attention` (N, 88, 200) from max-scaled float maps in [0, 1]."""
+    data = stored_maps(maps, dtype)
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         ds = f.create_dataset(DATASET, data=data, chunks=(1, *MAP_SHAPE))
         ds.attrs["scale"] = "uint8: map / max * 255" if dtype == "uint8" else "float16: map / max"

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 
 import numpy as np
 
 from gazeattn.driving.agents import Agent
 from gazeattn.driving.suite import EpisodeSpec, Suite
-from gazeattn.synthetic.config import CilSpec
+from gazeattn.synthetic.config import CilSpec, Mount
 from gazeattn.synthetic.env import DriveEnv
 from gazeattn.synthetic.goals import curves
 
@@ -16,22 +16,27 @@ __all__ = ["make_env", "run_episode", "run_episodes", "run_suite"]
 
 
 def make_env(spec: EpisodeSpec, town_seed: int = 0, camera: CilSpec | None = None,
-             end_on_collision: bool = False) -> DriveEnv:
-    """The environment an episode is driven in (its town, weather, task and population)."""
+             end_on_collision: bool = False, mount: Mount | None = None) -> DriveEnv:
+    """The environment an episode is driven in (its town, weather, task and population; the camera and its mount)."""
     return DriveEnv(town=spec.town, weather=spec.weather, task=spec.task, town_seed=town_seed,
-                    vehicles=spec.vehicles, pedestrians=spec.pedestrians, camera=camera,
+                    vehicles=spec.vehicles, pedestrians=spec.pedestrians, camera=camera, mount=mount,
                     end_on_collision=end_on_collision)
 
 
-def run_episode(env: DriveEnv, spec: EpisodeSpec, agent: Agent) -> dict:
+def run_episode(env: DriveEnv, spec: EpisodeSpec, agent: Agent,
+                observe: Callable[[dict, dict, np.ndarray], None] | None = None) -> dict:
     """Drive one episode to its end: the result (task, condition, start/goal, success, route completion %,
-    distance m, duration s, turns completed, infractions by kind, end reason)."""
+    distance m, duration s, turns completed, infractions by kind, end reason). observe(obs, info, action):
+    called at every step with what the agent saw and did (e.g. an episode video)."""
     obs, info = env.reset(seed=spec.seed, options={"pair": spec.pair})
     start, goal, route_length, timeout = info["start"], info["goal"], info["route_length"], info["timeout"]
     turns = curves(env.route(spec.pair))[:, 1]
     agent.reset()
     while True:
-        obs, _, terminated, truncated, info = env.step(agent.act(obs, info))
+        action = agent.act(obs, info)
+        if observe is not None:
+            observe(obs, info, action)
+        obs, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
             break
     best_s = env.monitor.best_s

@@ -1,0 +1,89 @@
+"""A trained AgentTask run in the loop: its CIL or dual-branch net sees what it saw in training, step by step.
+
+Input of a step: `obs["rgb"]` (88, 200, 3) uint8 as the CoRL2017 frame, the speed (m/s) / the data module's
+`speed_factor`, the command index; the batch is the loader's (uint8 frames, the (1, 88, 200) uint8 map) made
+into the agents' batch by `gazeattn.data.driving_batch.to_model_batch` (frames to float, masked by `mask_frames`
+with the attention map and lam; dual: `image_masked`; dual_raw: the raw frame on both stacks). Hard, soft and
+dual agents get the map from the gaze model in the loop (`OnlineAttention`), baseline the mean map G stored
+beside the sidecars it trained with. Controls: the net's steer, throttle, brake, clipped to the action space.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from gazeattn.data.driving_batch import ATTENTION_INPUTS, INPUTS, to_model_batch
+from gazeattn.data.sidecars import read_mean_map
+from gazeattn.driving.attention import OnlineAttention
+from gazeattn.driving.loading import load_run_model
+from gazeattn.errors import DataError, GazeattnError
+from gazeattn.precision import BF16, precision_for
+
+__all__ = ["CheckpointAgent", "AGENT_MODELS", "AGENT_TASK"]
+
+AGENT_MODELS = ("gazeattn.models.cil.CIL", "gazeattn.models.cil.DualBranchCIL")
+AGENT_TASK = ("gazeattn.tasks.AgentTask", "gazeattn.tasks.agent.AgentTask")
+LOW, HIGH = np.array([-1.0, 0.0, 0.0], np.float32), np.array([1.0, 1.0, 1.0], np.float32)
+
+
+class CheckpointAgent:
+    """An agent of a trained run: `name` (its Table II row, e.g. hard), `seed` (its training seed), `run`."""
+
+    def __init__(self, model: torch.nn.Module, input: str, name: str, seed: int | None = None, lam: float = 0.5,
+                 speed_factor: float = 25.0, attention: OnlineAttention | None = None,
+                 mean_map: np.ndarray | None = None, run: str = "", precision: str | None = None) -> None:
+        if input not in INPUTS:
+            raise GazeattnError(f"input: expected one of {', '.join(INPUTS)}, got {input!r}")
+        if input in ATTENTION_INPUTS and attention is None:
+            raise GazeattnError(f"gaze: the {input!r} agent {run or name} needs attention maps: give a gaze run")
+        if input == "baseline" and mean_map is None:
+            raise GazeattnError(f"{run or name}: the 'baseline' agent needs the mean fixation map G")
+        self.model, self.input, self.name, self.seed, self.run = model.eval(), input, name, seed, run
+        self.lam, self.speed_factor, self.attention = float(lam), np.float32(speed_factor), attention
+        self.mean_map = torch.from_numpy(np.asarray(mean_map, np.float32)) if mean_map is not None else None
+        self.autocast = (precision or precision_for("cpu", "agent")) == BF16  # as `gazeattn test` runs agents
+        self.last_attention: np.ndarray | None = None  # the map of the last step (88, 200) uint8, for videos
+
+    @classmethod
+    def from_run(cls, run: str | Path, gaze: OnlineAttention | None = None) -> CheckpointAgent:
+        """The agent of an AgentTask run folder (model from config.yaml, weights of its checkpoint, weights_only);
+        `gaze`: the gaze model in the loop, for the hard, soft and dual agents."""
+        model, cfg = load_run_model(run, AGENT_MODELS)
+        if cfg.task_class not in AGENT_TASK:
+            raise DataError(cfg.path, f"model.class_path is {cfg.task_class or 'missing'}, expected AgentTask")
+        input = str(cfg.data_args.get("input", "raw"))
+        mean_map = None
+        if input == "baseline":
+            root = cfg.resolve(cfg.data_args.get("attention_root")) or cfg.resolve(cfg.data_args.get("root")) / "attention"
+            mean_map = read_mean_map(root)
+        name = str(cfg.task_args.get("agent") or input)
+        return cls(model, input, name, cfg.seed, float(cfg.data_args.get("lam", 0.5)),
+                   float(cfg.data_args.get("speed_factor", 25.0)), gaze, mean_map, str(run))
+
+    def reset(self) -> None:
+        """A new episode: the gaze model's clip starts again."""
+        if self.attention is not None:
+            self.attention.reset()
+        self.last_attention = None
+
+    def batch(self, obs: dict) -> dict[str, torch.Tensor]:
+        """The agents' batch of one observation (B = 1), as the DrivingDataModule makes it from the loader's."""
+        command = int(obs["command"])
+        rgb = np.ascontiguousarray(obs["rgb"], dtype=np.uint8)
+        loader = {"image": torch.from_numpy(rgb[None]).permute(0, 3, 1, 2),  # (1, 3, 88, 200) channels-last view
+                  "speed": torch.tensor([[np.float32(obs["speed"][0]) / self.speed_factor]], dtype=torch.float32),
+                  "command": torch.tensor([command], dtype=torch.long)}
+        if self.input in ATTENTION_INPUTS:
+            self.last_attention = self.attention.step(obs["rgb_hires"], command)
+            loader["attention"] = torch.from_numpy(self.last_attention[None])
+        return to_model_batch(loader, self.input, self.lam, self.mean_map)
+
+    def act(self, obs: dict, info: dict) -> np.ndarray:
+        """(3,) float32 steer, throttle, brake of the command's head, clipped to the action space."""
+        batch = self.batch(obs)
+        with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.autocast):
+            out = self.model(batch)
+        return np.clip(out[0, :3].float().numpy(), LOW, HIGH).astype(np.float32)

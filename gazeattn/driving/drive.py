@@ -1,0 +1,304 @@
+"""`gazeattn drive`: every agent through the CoRL2017 suite in the synthetic world, one JSON line per episode.
+
+Agents: trained AgentTask run folders (globs allowed: `lightning_logs/demo/agents/*/seed*`), `expert` (the
+world's autopilot, the upper bound) and `blind` (the per-command mean controls of the CoRL2017 root's SeqTrain,
+the lower bound). Hard, soft and dual agents get their maps from the gaze run's model in the loop. The town
+seed, the camera (sizes, fov, fps) and its mount are the synth config's, so the agents drive the world they
+learnt from. Results go to `<out>/episodes.jsonl`, one line per episode, appended as each ends (one write per
+line); a killed run continues with the episodes missing and ends with the same file, sorted (agent order, then
+the suite's plan order) and rewritten atomically. All input is checked before anything is written.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import glob
+import json
+import multiprocessing
+import os
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from gazeattn.driving.agents import Agent, BlindAgent, ExpertAgent
+from gazeattn.driving.runner import make_env, run_episode
+from gazeattn.driving.suite import Condition, EpisodeSpec, Suite, corl2017_conditions
+from gazeattn.driving.video import EpisodeVideo
+from gazeattn.errors import DataError, GazeattnError
+from gazeattn.io import atomic_path
+from gazeattn.synthetic.config import CilSpec, Mount
+from gazeattn.synthetic.env import DriveEnv
+from gazeattn.workers import available_cores, die_with_parent
+
+__all__ = ["drive", "EPISODES", "VIDEOS", "read_episodes"]
+
+EPISODES = "episodes.jsonl"
+VIDEOS = "videos"
+BUILTIN = ("expert", "blind")
+CAMERA_FIELDS = ("fps", "width", "height", "hires_width", "hires_height", "fov")
+ENV_CACHE = 6  # environments kept per process (a cell's weathers fit)
+
+
+@dataclass
+class World:
+    """What every episode's environment is made with: the synth config's town seed, camera and mount."""
+
+    seed: int = 0
+    camera: CilSpec | None = None
+    mount: Mount | None = None
+    end_on_collision: bool = False
+
+
+def read_synth(path: str | Path | None) -> World:
+    """The town seed, CIL camera and mount of a `gazeattn synth` config (defaults without one)."""
+    if path is None:
+        return World()
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(path, "synth config not found")
+    cfg = yaml.safe_load(path.read_text()) or {}
+    cil = {k: v for k, v in (cfg.get("cil") or {}).items() if k in CAMERA_FIELDS}
+    return World(int(cfg.get("seed", 0)), CilSpec(**cil), Mount(**(cfg.get("mount") or {})))
+
+
+def expand_agents(agents: list[str] | None) -> list[str]:
+    """The agents as keys: expert, blind, and run folders (globs expanded, sorted); GazeattnError for none."""
+    keys: list[str] = []
+    for a in agents or []:
+        if a in BUILTIN:
+            found = [a]
+        elif glob.has_magic(a):
+            found = sorted(p for p in glob.glob(a) if Path(p, "config.yaml").is_file())
+            if not found:
+                raise GazeattnError(f"agents: {a!r} matches no run folder")
+        elif Path(a).is_dir():
+            found = [a]
+        else:
+            raise DataError(a, "no such run folder (agents are run folders, expert or blind)")
+        keys += [k for k in found if k not in keys]
+    if not keys:
+        raise GazeattnError("agents: give at least one agent")
+    return keys
+
+
+def build_agents(keys: list[str], gaze: str | None, gaze_cache: str | None,
+                 corl2017: str | None, speed_factor: float = 25.0) -> dict[str, Agent]:
+    """{key: agent} (models loaded and checked: another model class, an attention agent without a gaze run)."""
+    from gazeattn.driving.attention import OnlineAttention
+    from gazeattn.driving.checkpoint_agent import CheckpointAgent
+
+    online = OnlineAttention.from_run(gaze, gaze_cache) if gaze is not None else None
+    agents: dict[str, Agent] = {}
+    for key in keys:
+        if key == "expert":
+            agents[key] = ExpertAgent()
+        elif key == "blind":
+            if corl2017 is None:
+                raise GazeattnError("corl2017: the blind agent needs the CoRL2017 root (its SeqTrain's means)")
+            from gazeattn.data.cil_hdf5 import index_split
+            from gazeattn.reports.blind import command_means
+
+            agents[key] = BlindAgent.from_table(command_means(index_split(Path(corl2017) / "SeqTrain", speed_factor)))
+        else:
+            agents[key] = CheckpointAgent.from_run(key, online)
+    return agents
+
+
+def pick_conditions(conditions: list[str | Condition] | None) -> list[Condition]:
+    """CoRL2017's conditions by name, or given ones (None: all four)."""
+    known = {c.name: c for c in corl2017_conditions()}
+    if conditions is None:
+        return list(known.values())
+    out = []
+    for c in conditions:
+        if isinstance(c, Condition):
+            out.append(c)
+        elif isinstance(c, dict):
+            out.append(Condition(**c))
+        elif c in known:
+            out.append(known[c])
+        else:
+            raise GazeattnError(f"conditions: unknown condition {c!r}; choose from {', '.join(known)} or give "
+                                "{name, town, weathers}")
+    return out
+
+
+# --- the episodes file ---------------------------------------------------------------------------------------
+
+def read_episodes(path: str | Path) -> list[dict]:
+    """The episode lines of an episodes.jsonl (a last line cut short by a kill is left out)."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    lines = path.read_bytes().split(b"\n")
+    out = []
+    for n, line in enumerate(lines):
+        if not line.strip():
+            continue
+        try:
+            out.append(json.loads(line))
+        except ValueError:
+            if n == len(lines) - 1:  # no newline after it: the write of the last line was cut
+                break
+            raise DataError(path, f"line {n + 1} is not JSON") from None
+    return out
+
+
+def _key(line: dict) -> tuple[str, str]:
+    return str(line["run"]), f"{line['task']}/{line['condition']}/{int(line['pair']):03d}"
+
+
+def _append(path: Path, line: dict) -> None:
+    """One line, one write: a kill leaves either the whole line or a cut last line (dropped on restart)."""
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, (json.dumps(line) + "\n").encode())
+    finally:
+        os.close(fd)
+
+
+# --- driving, in this process or in workers --------------------------------------------------------------------
+
+_STATE: dict = {}  # this process's agents, world and environments (each worker builds its own)
+
+
+def _worker(parent: int, keys: list[str], gaze: str | None, gaze_cache: str | None, corl2017: str | None,
+            world: World) -> None:
+    """A worker process: dies with the drive, one thread, its own agents (built as the parent checked them)."""
+    die_with_parent(parent)  # no worker drives on after a kill
+    import cv2
+    import torch
+
+    torch.set_num_threads(1)
+    cv2.setNumThreads(1)
+    _STATE.clear()
+    _STATE.update(agents=build_agents(keys, gaze, gaze_cache, corl2017), world=world)
+
+
+def _env(spec: EpisodeSpec) -> DriveEnv:
+    envs: OrderedDict = _STATE.setdefault("envs", OrderedDict())
+    key = (spec.town, spec.weather, spec.task, spec.vehicles, spec.pedestrians)
+    if key in envs:
+        envs.move_to_end(key)
+    else:
+        w: World = _STATE["world"]
+        envs[key] = make_env(spec, w.seed, w.camera, w.end_on_collision, w.mount)
+        while len(envs) > ENV_CACHE:
+            envs.popitem(last=False)
+    return envs[key]
+
+
+def _drive(key: str, spec: EpisodeSpec, video: str | None) -> dict:
+    """One episode of agent `key`: its line; with `video`, the episode's MP4 written there."""
+    agent = _STATE["agents"][key]
+    env = _env(spec)
+    recorder = EpisodeVideo(agent, env.cam.fps) if video else None
+    result = run_episode(env, spec, agent, recorder)
+    if recorder is not None:
+        recorder.write(video)
+    return {"agent": agent.name, "agent_seed": getattr(agent, "seed", None), "run": key, **result}
+
+
+def _video_name(agent: Agent) -> str:
+    seed = getattr(agent, "seed", None)
+    return f"{agent.name}.mp4" if seed is None else f"{agent.name}_seed{seed}.mp4"
+
+
+def drive(
+    agents: list[str] | None = None,
+    out: str = "lightning_logs/drive",
+    gaze: str | None = None,
+    gaze_cache: str | None = None,
+    corl2017: str | None = None,
+    synth: str | None = None,
+    tasks: list[str] | None = None,
+    conditions: list[str | Condition] | None = None,
+    episodes: int = 25,
+    seed: int | None = None,
+    end_on_collision: bool = False,
+    workers: int = 1,
+    videos: bool = False,
+) -> dict:
+    """Drive each agent through the suite; one JSON line per episode in `<out>/episodes.jsonl` (docs/driving.md).
+
+    Args:
+        agents: run folders of trained agents (globs allowed), `expert`, `blind`.
+        out: the folder of episodes.jsonl (and videos/).
+        gaze: the gaze run (intention-branched) whose model gives the hard, soft and dual agents their maps.
+        gaze_cache: the gaze cache of its flow settings (default: the gaze run's own, from its config.yaml).
+        corl2017: the CoRL2017 root whose SeqTrain gives the blind agent's per-command means.
+        synth: the synth config of the agents' data: its seed is the town seed, its cil camera and mount the car's.
+        tasks: of straight, one_turn, navigation, navigation_dynamic (default: all four).
+        conditions: CoRL2017's by name (training, new_weather, new_town, new_town_weather; default all), or
+            {name, town, weathers}.
+        episodes: per task and condition (CoRL2017: 25).
+        seed: the town seed, when not the synth config's.
+        end_on_collision: end an episode at its first collision (NoCrash's rule).
+        workers: episodes driven in parallel processes (results do not depend on it).
+        videos: write an MP4 of each agent's first episode to `<out>/videos/`.
+    """
+    world = read_synth(synth)
+    if seed is not None:
+        world.seed = seed
+    world.end_on_collision = end_on_collision
+    suite = Suite(tasks=list(tasks) if tasks is not None else Suite().tasks, conditions=pick_conditions(conditions),
+                  episodes=episodes, seed=world.seed, end_on_collision=end_on_collision)
+    plan = suite.plan()  # checks the suite: nothing is written for a bad one
+    if workers < 1:
+        raise GazeattnError(f"workers: must be >= 1, got {workers}")
+    keys = expand_agents(agents)
+    built = build_agents(keys, gaze, gaze_cache, corl2017)
+    _STATE.clear()
+    _STATE.update(agents=built, world=world)
+
+    out_dir = Path(out)
+    path = out_dir / EPISODES
+    have = read_episodes(path)
+    if path.is_file():
+        with atomic_path(path) as tmp:  # drop a cut last line before appending
+            tmp.write_text("".join(json.dumps(line) + "\n" for line in have))
+    done = {_key(line) for line in have}
+    todo: list[tuple[str, EpisodeSpec, str | None]] = []
+    for key in keys:
+        video = str(out_dir / VIDEOS / _video_name(built[key])) if videos else None
+        for k, spec in enumerate(plan):
+            wanted = video if k == 0 and video and not Path(video).is_file() else None
+            if (key, spec.key) not in done or wanted:
+                todo.append((key, spec, wanted))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    driven = 0
+
+    def finish(line: dict) -> None:
+        nonlocal driven
+        if _key(line) not in done:
+            _append(path, line)
+            done.add(_key(line))
+            driven += 1
+
+    n = min(workers, available_cores(), max(len(todo), 1))
+    if n == 1:
+        for key, spec, video in todo:
+            finish(_drive(key, spec, video))
+    else:
+        # spawned, not forked: a fork of a process whose torch / OpenCV thread pools have run can deadlock
+        ctx = multiprocessing.get_context("spawn")
+        with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker,
+                                    initargs=(os.getpid(), keys, gaze, gaze_cache, corl2017, world)) as pool:
+            for fut in cf.as_completed([pool.submit(_drive, *unit) for unit in todo]):
+                finish(fut.result())
+
+    order = {(key, spec.key): (a, k) for a, key in enumerate(keys) for k, spec in enumerate(plan)}
+    lines = read_episodes(path)
+    lines.sort(key=lambda ln: (order.get(_key(ln), (len(keys), 0)), _key(ln)))
+    with atomic_path(path) as tmp:
+        tmp.write_text("".join(json.dumps(line) + "\n" for line in lines))
+    seconds = time.perf_counter() - start
+    summary = {"out": str(path), "agents": len(keys), "episodes": len(lines), "driven": driven,
+               "seconds": round(seconds, 2)}
+    print(f"drive: {driven} episodes driven in {seconds:.1f} s ({len(lines)} in {path}, {len(keys)} agents x "
+          f"{len(plan)} episodes)")
+    return summary

@@ -1,0 +1,164 @@
+"""Table III: the agents driving the CoRL2017 suite in the synthetic world (`gazeattn drive`'s episodes.jsonl).
+
+Per agent, mean ± std over its seeds (ddof 1; 0 for one seed) of each seed's success rate per task and
+condition and over all episodes, mean route completion and the leaderboard's driving score (per-episode route
+completion x infraction penalty, averaged: `gazeattn.driving.scores`). Km per infraction of each kind is CoRL2017's
+km driven / infractions, pooled over the agent's seeds (a seed without an infraction of a kind has an infinite
+figure, whose mean would say nothing); ∞ where none happened. The expert's row comes first, the image-blind
+agent's last, the trained agents between them in Table II's order.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from gazeattn.driving.drive import EPISODES, read_episodes
+from gazeattn.driving.scores import driving_score
+from gazeattn.errors import DataError
+from gazeattn.io import atomic_path
+from gazeattn.reports.table2 import AGENT_ORDER
+from gazeattn.synthetic.goals import TASKS
+from gazeattn.synthetic.infractions import INFRACTIONS
+
+__all__ = ["collect", "cells_of", "summarise", "markdown", "write_table", "table3"]
+
+ORDER = ("expert", *(a for a in AGENT_ORDER if not a.startswith("blind")))  # then others by name, then blind
+CONDITION_ORDER = ("training", "new_weather", "new_town", "new_town_weather")
+SEED_METRICS = ("success_rate", "route_completion", "driving_score")
+
+
+def collect(episodes: Sequence[str | Path]) -> list[dict]:
+    """The episode lines of episodes.jsonl files (or folders holding one); DataError for a missing one."""
+    lines: list[dict] = []
+    for p in map(Path, episodes):
+        path = p / EPISODES if p.is_dir() else p
+        if not path.is_file():
+            raise DataError(path, f"no {EPISODES} (run `gazeattn drive` first)")
+        lines += read_episodes(path)
+    if not lines:
+        raise DataError(", ".join(map(str, episodes)), "no episodes")
+    return lines
+
+
+def cells_of(lines: Sequence[Mapping]) -> list[tuple[str, str]]:
+    """The (task, condition) cells the episodes cover, tasks and conditions in CoRL2017's order."""
+    def rank(order: Sequence[str], name: str) -> tuple[int, str]:
+        return (order.index(name) if name in order else len(order), name)
+
+    cells = {(str(r["task"]), str(r["condition"])) for r in lines}
+    return sorted(cells, key=lambda c: (rank(tuple(TASKS), c[0]), rank(CONDITION_ORDER, c[1])))
+
+
+def _agent_rank(agent: str) -> tuple[int, str]:
+    if agent == "blind":
+        return (len(ORDER) + 1, agent)
+    return (ORDER.index(agent) if agent in ORDER else len(ORDER), agent)
+
+
+def seed_row(lines: Sequence[Mapping], cells: Sequence[tuple[str, str]]) -> dict[str, float]:
+    """One agent seed's figures: success per cell (%, NaN where it drove none) and over all, route completion (%),
+    driving score, km, and infractions by kind."""
+    row: dict[str, float] = {}
+    for task, cond in cells:
+        mine = [r for r in lines if (r["task"], r["condition"]) == (task, cond)]
+        row[f"success_{task}_{cond}"] = 100.0 * float(np.mean([r["success"] for r in mine])) if mine else math.nan
+    row["success_rate"] = 100.0 * float(np.mean([r["success"] for r in lines]))
+    row["route_completion"] = float(np.mean([r["route_completion"] for r in lines]))
+    row["driving_score"] = float(np.mean([driving_score(r) for r in lines]))
+    row["km"] = sum(float(r["distance"]) for r in lines) / 1000.0
+    for kind in INFRACTIONS:
+        row[kind] = float(sum(int(r["infractions"].get(kind, 0)) for r in lines))
+    return row
+
+
+def summarise(lines: Sequence[Mapping]) -> list[dict[str, object]]:
+    """Table III's rows: per agent its seeds, episodes, mean and std over seeds of the seed figures, km and km per
+    infraction of each kind (pooled)."""
+    cells = cells_of(lines)
+    metrics = [*(f"success_{t}_{c}" for t, c in cells), *SEED_METRICS]
+    by_agent: dict[str, dict[object, list[Mapping]]] = {}
+    for r in lines:
+        by_agent.setdefault(str(r["agent"]), {}).setdefault(r.get("agent_seed"), []).append(r)
+    table = []
+    for agent in sorted(by_agent, key=_agent_rank):
+        seeds = by_agent[agent]
+        rows = [seed_row(seeds[s], cells) for s in sorted(seeds, key=lambda s: (s is None, str(s)))]
+        entry: dict[str, object] = {"agent": agent, "seeds": len(rows),
+                                    "seed_list": " ".join(str(s) for s in sorted(seeds, key=str) if s is not None),
+                                    "episodes": sum(len(v) for v in seeds.values())}
+        for m in metrics:
+            values = np.array([r[m] for r in rows], np.float64)
+            values = values[~np.isnan(values)]
+            entry[f"{m}_mean"] = float(values.mean()) if len(values) else math.nan
+            entry[f"{m}_std"] = float(values.std(ddof=1)) if len(values) > 1 else 0.0
+        km = sum(r["km"] for r in rows)
+        entry["km"] = km
+        for kind in INFRACTIONS:
+            n = sum(r[kind] for r in rows)
+            entry[kind] = int(n)
+            entry[f"km_per_{kind}"] = km / n if n else math.inf
+        table.append(entry)
+    return table
+
+
+def _pm(entry: Mapping, metric: str, digits: int) -> str:
+    mean, std = float(entry[f"{metric}_mean"]), float(entry[f"{metric}_std"])
+    return "n/a" if math.isnan(mean) else f"{mean:.{digits}f} ± {std:.{digits}f}"
+
+
+def _km(value: float) -> str:
+    return "∞" if math.isinf(value) else f"{value:.3f}"
+
+
+def markdown(table: Sequence[Mapping], cells: Sequence[tuple[str, str]]) -> str:
+    """Table III as two Markdown tables: success rate per task and condition; completion, score, km per infraction."""
+    head = ["Agent", "seeds", *(f"{t} / {c}" for t, c in cells)]
+    lines = ["Success rate (%) per task / condition", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for e in table:
+        lines.append("| " + " | ".join([str(e["agent"]), str(e["seeds"]),
+                                        *(_pm(e, f"success_{t}_{c}", 0) for t, c in cells)]) + " |")
+    head = ["Agent", "seeds", "episodes", "success (%)", "route completion (%)", "driving score", "km",
+            *(f"km / {k}" for k in INFRACTIONS)]
+    lines += ["", "All episodes: route completion, the leaderboard's driving score, km per infraction (pooled over "
+              "seeds; ∞: none)", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for e in table:
+        cells_ = [str(e["agent"]), str(e["seeds"]), str(e["episodes"]), _pm(e, "success_rate", 0),
+                  _pm(e, "route_completion", 1), _pm(e, "driving_score", 2), f"{float(e['km']):.2f}",
+                  *(_km(float(e[f"km_per_{k}"])) for k in INFRACTIONS)]
+        lines.append("| " + " | ".join(cells_) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_table(lines: Sequence[Mapping], out: str | Path) -> str:
+    """Write Table III of the episodes as `out` (Markdown) and its CSV beside it (atomically); the Markdown."""
+    table, cells = summarise(lines), cells_of(lines)
+    text = ("Table III: closed-loop driving, CoRL2017 suite in the synthetic world (mean ± std over seeds)\n\n"
+            + markdown(table, cells))
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        tmp.write_text(text)
+    fields = list(table[0])
+    with atomic_path(out.with_suffix(".csv")) as tmp, open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(table)
+    return text
+
+
+def table3(episodes: list[Path] | None = None, out: Path = Path("reports/table3.md")) -> str:
+    """Table III of `gazeattn drive` results into `out` (.md and .csv): per agent, mean ± std over seeds.
+
+    Args:
+        episodes: episodes.jsonl files, or the drive's out folders holding one.
+        out: the Markdown file to write; the CSV goes beside it with the suffix .csv.
+    """
+    if not episodes:
+        raise DataError("episodes", "give at least one episodes.jsonl or drive folder")
+    text = write_table(collect(episodes), out)
+    print(text, end="")
+    return text
