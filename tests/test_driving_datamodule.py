@@ -11,6 +11,7 @@ import torch
 from driving_helpers import write_attention, write_cil_root, write_mean_map
 
 from gazeattn import masks
+from gazeattn.data import driving_datamodule
 from gazeattn.data.driving_batch import ModelBatchCollate, to_model_batch
 from gazeattn.data.driving_datamodule import DrivingDataModule
 from gazeattn.data.photometric import Photometric
@@ -106,14 +107,20 @@ def test_masks_follow_the_paper(root, input):
         torch.testing.assert_close(batch["image"], _chw(rgb / 255.0))
 
 
-def test_conversion_runs_in_the_loader_on_a_cpu_and_on_the_device_else(root):
+def test_conversion_runs_in_the_loader_on_a_cpu_and_on_the_device_else(root, monkeypatch):
     dm = DrivingDataModule(str(root), input="dual", batch_size=4, num_workers=0)
     dm.setup("fit")
     assert dm.converts_in_loader()  # no trainer: the loaders deliver the agents' batches
     assert next(iter(dm.val_dataloader()))["image_masked"].dtype == torch.float32
-    for device, in_loader in (("cpu", True), ("cuda", False), ("mps", False)):
-        dm.trainer = SimpleNamespace(strategy=SimpleNamespace(root_device=torch.device(device)))
-        assert dm.converts_in_loader() is in_loader, device
+    threads = torch.get_num_threads()
+    try:
+        for device, cores, in_loader in (("cpu", 1, True), ("cpu", 2, False), ("cuda", 1, False), ("mps", 1, False)):
+            torch.set_num_threads(cores)  # on a CPU: in the loader while the training leaves the workers a core
+            monkeypatch.setattr(driving_datamodule, "available_cores", lambda: 2)
+            dm.trainer = SimpleNamespace(strategy=SimpleNamespace(root_device=torch.device(device)))
+            assert dm.converts_in_loader() is in_loader, (device, cores)
+    finally:
+        torch.set_num_threads(threads)
     assert next(iter(dm.val_dataloader()))["image"].dtype == torch.uint8  # for a cuda trainer
     dm.hparams.convert_on = "loader"
     assert dm.converts_in_loader()

@@ -34,7 +34,7 @@ from gazeattn.data.driving_batch import (
 from gazeattn.data.photometric import Photometric
 from gazeattn.data.resumable import ResumableTraining, run_seed
 from gazeattn.data.sidecars import AttentionMaps, read_mean_map
-from gazeattn.workers import loader_workers
+from gazeattn.workers import available_cores, loader_workers
 
 ConvertOn = Literal["auto", "device", "loader"]
 
@@ -175,10 +175,16 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
 
     def converts_in_loader(self) -> bool:
         """Whether the loaders deliver the agents' batches (else uint8 ones, converted after the transfer).
-        `auto`: in the loader unless a trainer runs on an accelerator."""
+        `auto`: in the loader when a CPU trainer leaves the workers a core of their own (fewer intra-op threads
+        than cores: the demo's one thread, where the workers convert in parallel, 6% faster end to end); else
+        after the transfer: on an accelerator, and on a CPU whose cores the training threads all use (float
+        batches are 4x the bytes to write: a paper-width raw step took 337 ms there, 376 ms converting in
+        the workers)."""
         mode = self.hparams.convert_on
         if mode == "auto":
-            return self.trainer is None or self.trainer.strategy.root_device.type == "cpu"
+            if self.trainer is None:
+                return True
+            return self.trainer.strategy.root_device.type == "cpu" and torch.get_num_threads() < available_cores()
         return mode == "loader"
 
     def _loader(self, name: str, shuffle: bool) -> DataLoader:
