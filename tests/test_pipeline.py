@@ -113,3 +113,22 @@ def test_unknown_stage_names_are_refused(tmp_path):
         demo(stages, logs=str(tmp_path / "l"), only=["agents"])
     with pytest.raises(GazeattnError, match="unknown stage 'agentz'"):
         demo(stages, logs=str(tmp_path / "l"), overrides={"agentz": ["--x"]})
+
+
+def test_side_by_side_runs_share_the_cores_and_a_run_all_wait_for_gets_them_all(tmp_path, monkeypatch, capsys):
+    """Two jobs on two cores: synth and prepare (everything waits for them) get both, the two runs of a stage
+    one each; a stage starts only after those it waits for."""
+    import gazeattn.pipeline as pipeline_module
+
+    monkeypatch.setattr(pipeline_module, "core_sets", lambda n: [[0], [1]])
+    pipe, _ = _pipeline(tmp_path)
+    order = []
+    monkeypatch.setattr(pipe, "run_job", lambda job: order.append(job.label) or "done")
+    stages = [Stage("synth", run="a"), Stage("prepare", run="b", after=["synth"]),
+              Stage("fit", run="c", after=["prepare"], foreach={"k": [1, 2]}), Stage("report", run="d")]
+    pipe.run(pipe.jobs(stages), parallel=2)
+    out = capsys.readouterr().out
+    assert order[:2] == ["synth", "prepare"] and sorted(order[2:4]) == ["fit k=1", "fit k=2"] and order[4] == "report"
+    assert "synth: running on cores 0,1" in out and "prepare: running on cores 0,1" in out
+    assert "fit k=1: running on cores 0," in out and "fit k=2: running on cores 1," in out
+    assert "5/5 runs finished, 0 running, 0 waiting" in out
