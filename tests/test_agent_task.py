@@ -163,3 +163,13 @@ def test_test_rows_per_town_add_up_to_the_whole_split(tmp_path):
     text = table2([logs], out=tmp_path / "t2.md", cil_root=root)
     assert "| blind_mean | 1 |" in text and "MAE / blind" in text and "Per town" in text
     assert f"{float(rows['Town02']['mae']):.4f} ± 0.0000" in text.split("Per town")[1]
+
+
+def test_table2_summaries_do_not_depend_on_the_order_runs_finished():
+    """Runs side by side finish in any order: the seeds' mean and std are the same floats, to the last bit."""
+    rows = [{"agent": "raw", "seed": s, "town": "all", **{m: v * k for k, m in enumerate(("mse", "mae"), 1)}}
+            for s, v in ((1, 0.06369616873214544), (2, 0.026978671376387032), (3, 0.004097352393619469))]
+    for k in ("mse_steer", "mse_throttle", "mse_brake", "mse_speed", "mae_steer", "mae_throttle", "mae_brake", "mae_speed"):
+        for r in rows:
+            r[k] = 0.0
+    assert summarise(rows) == summarise([rows[0], rows[2], rows[1]]) == summarise([rows[2], rows[0], rows[1]])

@@ -48,7 +48,7 @@ def summarise(rows: Sequence[Mapping[str, object]], town: str = ALL_TOWNS) -> li
                     key=lambda a: (AGENT_ORDER.index(a) if a in AGENT_ORDER else len(AGENT_ORDER), a))
     table = []
     for agent in agents:
-        mine = [r for r in rows if r["agent"] == agent]
+        mine = sorted((r for r in rows if r["agent"] == agent), key=lambda r: str(r["seed"]))  # order-free sums
         entry: dict[str, object] = {"agent": agent, "seeds": len(mine),
                                     "seed_list": " ".join(sorted(str(r["seed"]) for r in mine))}
         for field in METRICS:
