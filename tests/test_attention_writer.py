@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 import torch
 from config_helpers import attention_configs
+from drive_helpers import FARNEBACK
+from drive_helpers import write_cache as _cache
 from driving_helpers import write_cil_root
 
 from gazeattn.checkpoints import model_class_name
@@ -24,21 +26,6 @@ from gazeattn.models.dreyeve import IntentionBranched, SaliencyBranch
 from gazeattn.tasks.predict_attention import AttentionPredictor, max_scaled
 
 SIZES = {"frames": 4, "coarse_size": 16, "full_size": 32, "crop_size": 16, "width": 0.0625, "prior": True}  # as configs/demo
-FARNEBACK = {"pyr_scale": 0.5, "levels": 1, "winsize": 5, "iterations": 2, "poly_n": 5, "poly_sigma": 1.1,
-             "flags": 0}
-
-
-def _cache(folder: Path) -> Path:
-    folder.mkdir(parents=True)
-    index = {"version": gaze_cache.VERSION, "full_size": [32, 32], "coarse_size": [16, 16], "flow_scale": 2.0,
-             "flow_quant": 64.0, "farneback": FARNEBACK, "episodes": {}}
-    (folder / gaze_cache.INDEX).write_text(json.dumps(index))
-    g = np.zeros((32, 32), np.float32)
-    g[8:24, 4:28] = 1.0
-    gaze_cache.write_mean_map(folder / gaze_cache.MEAN_MAP, g / g.sum(), ["ep"], 10)
-    return folder
-
-
 def _checkpoint(path: Path, model: torch.nn.Module) -> Path:
     torch.manual_seed(0)
     for p in model.parameters():  # positive weights: non-zero, varied maps from the ReLU outputs
