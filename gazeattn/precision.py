@@ -21,7 +21,7 @@ from torch import nn
 
 ModelKind = Literal["agent", "gaze"]
 BF16, FP32 = "bf16-mixed", "32-true"
-AUTO = "auto"  # the precision value that asks for this module's choice
+AUTO = "auto"  # Lightning's accelerator name for "whatever this machine has"
 
 
 def _capabilities() -> dict[str, bool]:
@@ -119,13 +119,6 @@ def choose(accelerator: str = AUTO, model: ModelKind = "agent") -> Choice:
     if model not in ("agent", "gaze"):
         raise ValueError(f"model: expected 'agent' or 'gaze', got {model!r}")
     return Choice(precision_for(accelerator, model), channels_last_for(accelerator, model))
-
-
-def resolve_precision(requested: str | int | None, accelerator: str = AUTO, model: ModelKind = "agent") -> str | int:
-    """A Trainer precision: `precision_for(accelerator, model)` for None or "auto", anything else as given."""
-    if requested is None or (isinstance(requested, str) and requested.lower() == AUTO):
-        return precision_for(accelerator, model)
-    return requested
 
 
 def to_channels_last(module: nn.Module) -> nn.Module:

@@ -8,7 +8,7 @@ from lightning.pytorch import Trainer
 
 from gazeattn import precision
 from gazeattn.models.cil import CIL
-from gazeattn.precision import Choice, choose, precision_for, resolve_precision, to_channels_last
+from gazeattn.precision import Choice, choose, precision_for, to_channels_last
 
 
 @pytest.fixture
@@ -90,18 +90,10 @@ def test_other_accelerators_keep_fp32_and_unknown_models_are_refused(cpu):
         choose("cpu", "policy")
 
 
-def test_resolve_precision_fills_in_auto_and_keeps_what_the_user_gave(cpu):
-    cpu(amx=True)
-    assert resolve_precision(None, "cpu") == "bf16-mixed" and resolve_precision("AUTO", "cpu") == "bf16-mixed"
-    assert resolve_precision("32-true", "cpu") == "32-true" and resolve_precision(32, "cpu") == 32
-    cpu()
-    assert resolve_precision("auto", "cpu") == "32-true"
-
-
 @pytest.mark.parametrize("amx", [False, True])
 def test_lightning_takes_the_choice(cpu, amx):
     cpu(amx=amx)
-    trainer = Trainer(accelerator="cpu", precision=resolve_precision("auto", "cpu"), logger=False,
+    trainer = Trainer(accelerator="cpu", precision=precision_for("cpu"), logger=False,
                       enable_progress_bar=False, enable_model_summary=False, enable_checkpointing=False)
     assert trainer.precision == ("bf16-mixed" if amx else "32-true")
 
