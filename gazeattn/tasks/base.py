@@ -12,7 +12,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -73,7 +73,7 @@ class BaseTask(LightningModule):
         return None
 
     def configure_optimizers(self) -> Any:
-        params: Iterable[nn.Parameter] = self.trainable_parameters()
+        params = self.trainable_parameters()
         if not params:  # nothing to train (the mean map): `fit` with 0 steps, or test only
             return None
         optimizer = torch.optim.Adam(params, lr=self.hparams.lr, weight_decay=self.hparams.get("weight_decay", 0.0))
