@@ -28,9 +28,12 @@ from pathlib import Path
 from typing import Any
 
 from gazeattn.errors import GazeattnError
+from gazeattn.io import atomic_path
 from gazeattn.launcher import Launcher, submit_and_wait
 from gazeattn.runs import DONE, LAST_CHECKPOINT, checkpoint_of
 from gazeattn.workers import available_cores, core_sets, job_env
+
+TIMES = "times.md"  # under <logs>/pipeline: each stage's wall and CPU time in the last `gazeattn demo`
 
 
 @dataclass
@@ -43,6 +46,10 @@ class Job:
     after: frozenset[str]
     log: Path
     cpus: list[int] | None = None
+    wall: float = 0.0  # seconds it ran (0 when skipped)
+    cpu: float | None = 0.0  # CPU seconds of its processes and their children (None: a cluster job's, unknown)
+    start: float | None = None
+    end: float | None = None
 
 
 @dataclass
@@ -102,15 +109,27 @@ class Pipeline:
         if job is not None and self.launcher != "local":
             code = submit_and_wait(argv, job.log.parent / "submitit", job.label,
                                    {**self.resources, **job.stage.resources}, self.launcher, self.threads)
+            job.cpu = None
         elif job is None or job.cpus is None:
+            before = _cpu_seconds()
             code = self.cli(argv)
+            if job is not None and job.cpu is not None:
+                job.cpu += _cpu_seconds() - before  # one run at a time in this process: its CPU is the process's
         else:
             job.log.parent.mkdir(parents=True, exist_ok=True)
             with open(job.log, "a") as log:
                 log.write(f"$ gazeattn {shlex.join(argv)}\n")
                 log.flush()
-                code = subprocess.call([sys.executable, "-m", "gazeattn", *argv], stdout=log, stderr=subprocess.STDOUT,
-                                       env=job_env(job.cpus, os.getpid(), self.threads))
+                proc = subprocess.Popen([sys.executable, "-m", "gazeattn", *argv], stdout=log,
+                                        stderr=subprocess.STDOUT, env=job_env(job.cpus, os.getpid(), self.threads))
+                try:
+                    _, status, usage = os.wait4(proc.pid, 0)  # the job's own CPU time and its waited-for children's
+                except BaseException:
+                    proc.kill()
+                    raise
+                proc.returncode = code = os.waitstatus_to_exitcode(status)
+                if job.cpu is not None:
+                    job.cpu += usage.ru_utime + usage.ru_stime
         if code:
             where = f" (log: {job.log})" if job is not None and job.cpus is not None else ""
             raise GazeattnError(f"stage command failed (exit {code}): gazeattn {shlex.join(argv)}{where}")
@@ -157,6 +176,7 @@ class Pipeline:
             resume = ["--ckpt_path", "last"]  # a killed run continues from its last checkpoint
         self.call(["fit", *configs, *logger, *args, *resume], job)
         if stage.test:
+            print(f"[demo] {job.label}: testing its checkpoint", flush=True)
             self.call(["test", *configs, *logger, *args, "--ckpt_path", str(checkpoint_of(run_dir))], job)
         marker.write_text(str(checkpoint_of(run_dir)) + "\n")
         return "done"
@@ -208,12 +228,60 @@ class Pipeline:
     def _report(job: Job, fn) -> None:
         where = f" on cores {','.join(map(str, job.cpus))}, log {job.log}" if job.cpus is not None else ""
         print(f"[demo] {job.label}: running{where}", flush=True)
-        start = time.perf_counter()
+        job.start = time.perf_counter()
         outcome = fn()
+        job.end = time.perf_counter()
         if outcome == "skipped":
+            job.start = job.end = None
+            job.cpu = 0.0 if job.cpu is not None else None
             print(f"[demo] {job.label}: complete, skipped", flush=True)
         else:
-            print(f"[demo] {job.label}: done in {time.perf_counter() - start:.0f} s", flush=True)
+            job.wall = job.end - job.start
+            cpu = "" if job.cpu is None else f", {job.cpu:.0f} CPU s"
+            print(f"[demo] {job.label}: done in {job.wall:.0f} s{cpu}", flush=True)
+
+
+def _cpu_seconds() -> float:
+    """CPU seconds of this process and of its children that have ended and been waited for."""
+    import resource
+
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def stage_times(jobs: list[Job]) -> list[dict[str, Any]]:
+    """Per stage (in pipeline order): its runs, how many ran, its wall time (first start to last end, so
+    side-by-side runs count once) and its runs' CPU time (None where a cluster ran them)."""
+    rows: dict[str, dict[str, Any]] = {}
+    for job in jobs:
+        row = rows.setdefault(job.stage.name, {"stage": job.stage.name, "runs": 0, "ran": 0, "wall_s": 0.0,
+                                               "cpu_s": 0.0, "_spans": []})
+        row["runs"] += 1
+        if job.start is not None:
+            row["ran"] += 1
+            row["_spans"].append((job.start, job.end))
+        row["cpu_s"] = None if row["cpu_s"] is None or job.cpu is None else row["cpu_s"] + job.cpu
+    for row in rows.values():
+        spans = row.pop("_spans")
+        row["wall_s"] = max(e for _, e in spans) - min(s for s, _ in spans) if spans else 0.0
+    return list(rows.values())
+
+
+def write_times(rows: list[dict[str, Any]], path: Path, total: float) -> str:
+    """The stage times as a Markdown table in `path` (atomically); the text."""
+    lines = ["| stage | runs | ran | wall (s) | CPU (s) |", "|---|---|---|---|---|"]
+    for r in rows:
+        cpu = "n/a" if r["cpu_s"] is None else f"{r['cpu_s']:.0f}"
+        lines.append(f"| {r['stage']} | {r['runs']} | {r['ran']} | {r['wall_s']:.0f} | {cpu} |")
+    lines.append(f"| all | {sum(r['runs'] for r in rows)} | {sum(r['ran'] for r in rows)} | {total:.0f} | "
+                 + ("n/a" if any(r["cpu_s"] is None for r in rows) else f"{sum(r['cpu_s'] for r in rows):.0f}")
+                 + " |")
+    text = "\n".join(lines) + "\n"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+    return text
 
 
 def demo(
@@ -274,4 +342,7 @@ def demo(
     start = time.perf_counter()
     todo = pipeline.jobs([s for s in stages if not only or s.name in only])
     pipeline.run(todo, parallel=len(todo) if launcher != "local" else jobs)
-    print(f"[demo] all stages complete in {time.perf_counter() - start:.0f} s; report in {report}", flush=True)
+    total = time.perf_counter() - start
+    times = write_times(stage_times(todo), Path(logs) / "pipeline" / TIMES, total)
+    print(f"[demo] stage times (also in {Path(logs) / 'pipeline' / TIMES}):\n{times}", end="", flush=True)
+    print(f"[demo] all stages complete in {total:.0f} s; report in {report}", flush=True)

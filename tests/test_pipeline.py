@@ -132,3 +132,45 @@ def test_side_by_side_runs_share_the_cores_and_a_run_all_wait_for_gets_them_all(
     assert "synth: running on cores 0,1" in out and "prepare: running on cores 0,1" in out
     assert "fit k=1: running on cores 0," in out and "fit k=2: running on cores 1," in out
     assert "5/5 runs finished, 0 running, 0 waiting" in out
+
+
+def test_stage_times_count_side_by_side_runs_once_and_skipped_runs_not_at_all(tmp_path):
+    from gazeattn.pipeline import stage_times, write_times
+
+    pipe, _ = _pipeline(tmp_path)
+    jobs = pipe.jobs([Stage("synth", run="a"), Stage("fit", run="b", foreach={"k": [1, 2, 3]}),
+                      Stage("slurm", run="c")])
+    spans = [(0.0, 10.0, 4.0), (10.0, 30.0, 15.0), (12.0, 40.0, 25.0), (None, None, 0.0), (40.0, 41.0, None)]
+    for job, (start, end, cpu) in zip(jobs, spans, strict=True):
+        job.start, job.end, job.cpu = start, end, cpu
+    rows = stage_times(jobs)
+    assert rows == [
+        {"stage": "synth", "runs": 1, "ran": 1, "wall_s": 10.0, "cpu_s": 4.0},
+        {"stage": "fit", "runs": 3, "ran": 2, "wall_s": 30.0, "cpu_s": 40.0},  # 10..40 side by side; k=3 skipped
+        {"stage": "slurm", "runs": 1, "ran": 1, "wall_s": 1.0, "cpu_s": None},  # a cluster job's CPU is unknown
+    ]
+    text = write_times(rows, tmp_path / "times.md", total=41.0)
+    assert text == (tmp_path / "times.md").read_text()
+    assert "| fit | 3 | 2 | 30 | 40 |" in text and "| slurm | 1 | 1 | 1 | n/a |" in text
+    assert text.endswith("| all | 5 | 4 | 41 | n/a |\n")
+
+
+def test_a_run_in_this_process_and_a_job_process_report_their_cpu_time(tmp_path, capsys):
+    """In this process: the process's CPU time over the run; a job of its own: the wait4 usage of its process."""
+    import time as time_module
+
+    def busy(argv):
+        end = time_module.process_time() + 0.3
+        while time_module.process_time() < end:
+            pass
+        return 0
+
+    logs = tmp_path / "logs"
+    pipe = Pipeline(logs, {"logs": str(logs), "data": "D", "report": "R"}, cli=busy)
+    (job,) = pipe.jobs([Stage("spin", run="x")])
+    pipe._report(job, lambda: pipe.run_job(job))
+    assert job.cpu >= 0.3 and job.wall >= 0.3
+    (job,) = pipe.jobs([Stage("spin", run="x")])
+    job.cpus = [0]
+    pipe._report(job, lambda: (pipe.call(["synth", "--help"], job), "done")[1])  # a real `gazeattn` process
+    assert job.cpu > 0.2 and "CPU s" in capsys.readouterr().out  # python + torch import alone take that

@@ -1,5 +1,6 @@
 """The report: tables, figures and claims from the files the runs wrote; the Figure 5 examples callback."""
 
+import json
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -82,6 +83,48 @@ def test_report_writes_tables_figures_and_checks_the_claims(tmp_path):
     # dual 0.0165 +- 0.0007 vs its capacity control 0.0205: the gain over raw survives the control
     assert ("Capacity control: dual 0.0165 vs dual_raw (the same net, raw frames on both stacks) 0.0205 vs raw "
             "0.0215: the dual agent's gain over raw survives the control") in text
+
+
+def _drive_lines() -> list[dict]:
+    from test_table3 import line
+
+    lines = [line("expert", None, "one_turn", "training", True, 100.0, 150.0),
+             line("blind", None, "one_turn", "training", False, 20.0, 30.0)]
+    for seed, (a, b) in ((1, (True, True)), (2, (True, False))):  # raw: 100% and 50% -> 75 +- 35
+        lines += [line("raw", seed, "straight", "training", a, 100.0, 100.0),
+                  line("raw", seed, "one_turn", "training", b, 100.0 if b else 40.0, 80.0)]
+    for seed in (1, 2):  # dual: 0% and 50% -> 25 +- 35: 50 points worse than raw, beyond the spread
+        lines += [line("dual", seed, "straight", "training", seed == 2, 100.0 if seed == 2 else 30.0, 60.0),
+                  line("dual", seed, "one_turn", "training", False, 10.0, 10.0)]
+    lines[0]["turns"], lines[0]["turns_completed"] = 1, 1
+    lines[1]["turns"], lines[1]["turns_completed"] = 1, 0
+    return lines
+
+
+def test_report_adds_table3_its_figure_and_the_closed_loop_claims(tmp_path):
+    logs, cil = tmp_path / "logs", tmp_path / "corl"
+    _runs(logs)
+    write_cil_root(cil, train_files=1, val_files=2, rows=20)
+    write_attention(cil, "SeqVal")
+    write_mean_map(cil)
+    _examples_callback_output(logs / "gaze/ib")
+    drive = logs / "drive"
+    (drive / "videos").mkdir(parents=True)
+    (drive / "episodes.jsonl").write_text("".join(json.dumps(x) + "\n" for x in _drive_lines()))
+    (drive / "videos" / "expert.mp4").write_bytes(b"mp4")
+    out = tmp_path / "out"
+    text = report_module.report(gaze_runs=list(GAZE), agents=["raw", "dual"], seeds=[1, 2], logs=logs, out=out,
+                                examples_run="gaze/ib", cil_root=cil, mask_frame=25, drive_run="drive").read_text()
+    assert "## Table III: closed-loop driving" in text and (out / "table3.md").read_text() in text
+    assert (out / "table3.csv").is_file() and (out / "fig_driving.png").stat().st_size > 0
+    assert "](../logs/drive/videos/expert.mp4)" in text  # linked from the report's folder
+    assert "expert drives: success 100% ± 0 over 1 seed(s), 1 episodes; route completion 100%; " in text
+    assert "blind drives: success 0% ± 0 over 1 seed(s), 1 episodes" in text and "turns completed 0 of 1." in text
+    assert "The bounds: the expert succeeds in 100% of its episodes, the image-blind agent in 0%" in text
+    assert "dual vs raw in closed loop: success 25% vs 75% (-50 points, spread 35): worse than raw." in text
+    # offline dual is best (MAE 0.0165 vs 0.0215), closed loop raw: the offline best is not the best driver
+    assert "Offline order (test MAE, best first): dual, raw; closed-loop order (success): raw, dual." in text
+    assert "The offline best is not the best driver" in text
 
 
 def test_report_names_a_missing_run(tmp_path):

@@ -1,5 +1,5 @@
-# gazeattn drive --config configs/demo/drive.yaml (closed loop, docs/driving.md), then
-# gazeattn table3 --episodes [lightning_logs/demo/drive] --out reports/demo/table3.md
+# gazeattn drive --config configs/demo/drive.yaml (closed loop, docs/driving.md): the demo pipeline's drive
+# stage; its report writes Table III (or: gazeattn table3 --episodes [lightning_logs/demo/drive])
 # The demo's every trained agent (6 inputs x 3 seeds), the expert and the image-blind agent, driven in the
 # world they learnt from (the synth config's town seed, camera and mount). Sized for ~2 min on 2 cores with 2
 # workers: 1 episode per cell of the two short tasks (straight 60-200 m, one_turn 60-250 m) in the training

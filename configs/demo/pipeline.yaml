@@ -65,6 +65,13 @@ stages:
     run_name: agents/{agent}/seed{seed}
     args: [--seed_everything, "{seed}", --data.init_args.root, "{data}/corl2017"]
     foreach: {agent: [raw, hard, soft, baseline, dual], seed: [1, 2, 3]}
-  # 6. the report: tables, figures, the paper's claims against the measured numbers
+  # 6. closed loop (beyond the paper): every agent, the expert and the image-blind agent drive the suite,
+  #    hard, soft and dual with the intention-branched model online (Table III)
+  - name: drive
+    after: [agents]
+    run: >-
+      drive --config configs/demo/drive.yaml --agents '[expert, blind, "{logs}/agents/*/seed*"]'
+      --gaze {logs}/gaze/intention --corl2017 {data}/corl2017 --out {logs}/drive
+  # 7. the report: tables, figures, the paper's claims against the measured numbers
   - name: report
     run: report --config configs/demo/report.yaml --logs {logs} --out {report} --cil_root {data}/corl2017

@@ -1,4 +1,5 @@
-"""The report's figures: attention overlays (Figure 5), masks (Figure 4), test error curves (Figure 7)."""
+"""The report's figures: attention overlays (Figure 5), masks (Figure 4), test error curves (Figure 7), closed-loop
+success and driving score (Table III's)."""
 
 from __future__ import annotations
 
@@ -109,3 +110,23 @@ def figure_curves(curves: Mapping[str, Sequence[Sequence[tuple[int, float]]]], p
     ax.legend()
     return _save(fig, path)
 
+
+
+def figure_driving(table: Sequence[Mapping], path: str | Path) -> Path:
+    """Table III's figure: each agent's success rate (%) and driving score, mean over seeds with ±1 std bars."""
+    plt = _pyplot()
+    names = [str(e["agent"]) for e in table]
+    fig, axes = plt.subplots(1, 2, figsize=(max(6.4, 0.9 * len(names) + 2), 3.6))
+    for ax, (metric, label, scale) in zip(axes, (("success_rate", "success rate (%)", 100.0),
+                                                 ("driving_score", "driving score (0-1)", 1.0)), strict=True):
+        mean = np.array([float(e[f"{metric}_mean"]) for e in table])
+        std = np.array([float(e[f"{metric}_std"]) for e in table])
+        colors = ["0.35" if n in ("expert", "blind") else "C0" for n in names]
+        ax.bar(range(len(names)), mean, yerr=std, color=colors, capsize=3)
+        ax.set_xticks(range(len(names)), names, rotation=45, ha="right")
+        ax.set_ylim(0, scale * 1.05)
+        ax.set_ylabel(label)
+        ax.grid(axis="y", alpha=0.3)
+    fig.suptitle("Closed loop: the agents driving the suite (grey: expert and image-blind bounds)")
+    fig.tight_layout()
+    return _save(fig, path)

@@ -1,8 +1,11 @@
-"""`gazeattn report`: Table I, Table II and Figures 4, 5 and 7 from the runs of a pipeline, in one Markdown file."""
+"""`gazeattn report`: Table I, Table II, Figures 4, 5 and 7 and (given a drive) Table III from the runs of a pipeline,
+in one Markdown file."""
 
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import h5py
@@ -10,9 +13,10 @@ import numpy as np
 
 from gazeattn.data.sidecars import read_mean_map as read_sidecar_mean_map
 from gazeattn.data.sidecars import read_sidecar_row
+from gazeattn.driving.drive import EPISODES, VIDEOS
 from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
-from gazeattn.reports import figures
+from gazeattn.reports import figures, table3
 from gazeattn.reports.blind import BLIND_AGENTS
 from gazeattn.reports.table1 import table1 as write_table1
 from gazeattn.reports.table2 import (
@@ -110,6 +114,65 @@ def findings(gaze: dict[str, dict], agents: dict[str, dict], towns: dict[str, di
     return lines
 
 
+def drive_findings(lines: Sequence[Mapping], table: Sequence[Mapping], offline: Mapping[str, Mapping]) -> list[str]:
+    """What the closed loop shows, in plain words: the bounds, each agent against raw, and whether the offline
+    ranking (Table II's MAE) predicts the driving one (success rate)."""
+    rows = {str(e["agent"]): e for e in table}
+    out = []
+    for name, e in rows.items():
+        mine = [r for r in lines if r["agent"] == name]
+        turns, done = sum(int(r.get("turns", 0)) for r in mine), sum(int(r.get("turns_completed", 0)) for r in mine)
+        out.append(f"{name} drives: success {e['success_rate_mean']:.0f}% ± {e['success_rate_std']:.0f} over "
+                   f"{e['seeds']} seed(s), {e['episodes']} episodes; route completion {e['route_completion_mean']:.0f}%; "
+                   f"driving score {e['driving_score_mean']:.2f}; turns completed {done} of {turns}.")
+    expert, blind = rows.get("expert"), rows.get("blind")
+    if expert and blind:
+        out.append(f"The bounds: the expert succeeds in {expert['success_rate_mean']:.0f}% of its episodes, the "
+                   f"image-blind agent in {blind['success_rate_mean']:.0f}%; an agent is only as good as where it "
+                   "falls between them.")
+    trained = [n for n in rows if n not in ("expert", "blind")]
+    raw = rows.get("raw")
+    if raw:
+        for name in trained:
+            if name != "raw":
+                e = rows[name]
+                spread = max(float(e["success_rate_std"]), float(raw["success_rate_std"]))
+                gap = float(e["success_rate_mean"]) - float(raw["success_rate_mean"])
+                verdict = ("within the seeds' spread" if abs(gap) <= spread else
+                           ("better than raw" if gap > 0 else "worse than raw"))
+                out.append(f"{name} vs raw in closed loop: success {e['success_rate_mean']:.0f}% vs "
+                           f"{raw['success_rate_mean']:.0f}% ({gap:+.0f} points, spread {spread:.0f}): {verdict}.")
+    both = [n for n in trained if n in offline]
+    if len(both) > 1:
+        by_mae = sorted(both, key=lambda n: float(offline[n]["mae_mean"]))
+        by_success = sorted(both, key=lambda n: -float(rows[n]["success_rate_mean"]))
+        agree = by_mae[0] == by_success[0]
+        out.append(f"Offline order (test MAE, best first): {', '.join(by_mae)}; closed-loop order (success): "
+                   f"{', '.join(by_success)}. The offline best is {'also' if agree else 'not'} the best driver"
+                   f"{'' if agree else ': offline error is a weak predictor of driving (Codevilla et al. 2018)'}.")
+    return out
+
+
+def _drive_section(drive: Path, out: Path, offline: Mapping[str, Mapping]) -> list[str]:
+    """Table III, its figure, the videos and the closed-loop claims, from a drive folder's episodes."""
+    lines = table3.collect([drive])
+    table3_md = table3.write_table(lines, out / "table3.md")
+    rows = table3.summarise(lines)
+    figures.figure_driving(rows, out / "fig_driving.png")
+    videos = sorted((drive / VIDEOS).glob("*.mp4"))
+    links = [f"[{v.stem}]({os.path.relpath(v, out)})" for v in videos]
+    return [
+        "## Table III: closed-loop driving (beyond the paper)", "",
+        f"Every agent drives the CoRL2017 suite in the synthetic world (`gazeattn drive`, {drive / EPISODES}); "
+        "hard, soft and dual agents get their attention from the intention-branched model online.", "",
+        table3_md, "",
+        "![Closed-loop success and driving score](fig_driving.png)", "",
+        *([f"Episode videos (attention overlay, command and controls): {', '.join(links)}", ""] if links else []),
+        "### What the closed loop shows", "",
+        *[f"- {line}" for line in drive_findings(lines, rows, offline)], "",
+    ]
+
+
 def report(
     gaze_runs: list[str],
     agents: list[str],
@@ -123,6 +186,7 @@ def report(
     mask_frame: int = 120,
     lam: float = 0.5,
     speed_factor: float = 25.0,
+    drive_run: str | None = None,
     notes: str = "",
 ) -> Path:
     """Write `<out>/report.md` with Table I, Table II (mean/std over seeds) and Figures 4, 5 and 7 as PNGs.
@@ -140,6 +204,8 @@ def report(
         mask_frame: index of the Figure 4 frame in that split.
         lam: lambda of the soft mask in Figure 4 (the soft agent's).
         speed_factor: the agents' speed scaling (for the image-blind rows of Table II).
+        drive_run: the `gazeattn drive` folder under `logs` (its episodes.jsonl) for Table III (table3.md/.csv),
+            its figure and the closed-loop claims; none: no Table III.
         notes: free text appended to the report (e.g. what was measured about run time).
     """
     logs, out, cil_root = Path(logs), Path(out), Path(cil_root)
@@ -177,6 +243,7 @@ def report(
         table2_md, "",
         "## What the paper claims, against what was measured", "",
         *[f"- {line}" for line in findings(gaze, summary, per_town)], "",
+        *(_drive_section(logs / drive_run, out, summary) if drive_run else []),
         "## Figures", "",
         "Figure 7: test MAE of the agents during training (mean ± std over seeds); dashed: the image-blind "
         "predictor", "",
