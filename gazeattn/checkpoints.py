@@ -4,6 +4,9 @@ A task checkpoint holds the LightningModule's `state_dict`, whose gaze-model wei
 (the task's attribute), and `model_class`: the dotted class path of the model (SaliencyTask writes it), so a
 checkpoint of another model is refused by name rather than by a mismatch deep in its weights. A plain state
 dict of the model itself loads too. A checkpoint argument may name a run folder: its `checkpoint_of`.
+Trainers of the `gazeattn` command write checkpoints through `AtomicCheckpointIO`: to a temporary name beside
+the file, then renamed, so that a killed run leaves a whole checkpoint or none, and its temporary where the
+pipeline's sweep finds it (Lightning's own writes go through a temporary file in the system's temp folder).
 """
 
 from __future__ import annotations
@@ -11,13 +14,27 @@ from __future__ import annotations
 from pathlib import Path
 
 import torch
+from lightning.pytorch.plugins.io import TorchCheckpointIO
 from torch import nn
 
 from gazeattn.errors import DataError
+from gazeattn.io import atomic_path
 from gazeattn.runs import resolve_checkpoint
 
 MODEL_PREFIX = "model."  # the task's attribute holding the model
 MODEL_CLASS = "model_class"  # checkpoint key: the model's dotted class path
+
+
+class AtomicCheckpointIO(TorchCheckpointIO):
+    """Lightning's torch checkpoint IO, writing a local checkpoint beside its target and renaming it
+    (gazeattn.io.atomic_path); other file systems (URLs) as Lightning writes them."""
+
+    def save_checkpoint(self, checkpoint, path, storage_options=None) -> None:
+        if storage_options is not None or "://" in str(path):
+            return super().save_checkpoint(checkpoint, path, storage_options)
+        with atomic_path(path) as tmp:
+            torch.save(checkpoint, tmp)
+        return None
 
 
 def model_class_name(model: nn.Module) -> str:

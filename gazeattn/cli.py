@@ -60,6 +60,17 @@ def lightning_main(args: list[str] | None = None, run: bool = True):
         def add_arguments_to_parser(self, parser) -> None:  # called for each subcommand's parser
             _count_first(parser)
 
+        def instantiate_trainer(self, **kwargs):
+            """The trainer, its checkpoints written atomically beside their targets (gazeattn.checkpoints)."""
+            from lightning.pytorch.plugins.io import TorchCheckpointIO
+
+            from gazeattn.checkpoints import AtomicCheckpointIO
+
+            trainer = super().instantiate_trainer(**kwargs)
+            if type(trainer.strategy.checkpoint_io) is TorchCheckpointIO:  # not a user's own plugin
+                trainer.strategy.checkpoint_io = AtomicCheckpointIO()
+            return trainer
+
         def before_instantiate_classes(self) -> None:
             """An unset trainer precision becomes the machine's for the task's model (gazeattn.precision): for the
             agents bf16-mixed where the device computes bf16 natively, 32-true elsewhere and for the gaze models;

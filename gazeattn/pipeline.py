@@ -2,13 +2,17 @@
 
 Each stage is skipped when its outputs are complete, so a second run only does what is missing. A stage is
 one of
-- `run`: a pipeline command line (e.g. `synth --config configs/demo/synth.yaml`) with `done` paths;
+- `run`: a pipeline command line (e.g. `synth --config configs/demo/synth.yaml`), complete once it has ended
+  well (its marker `<logs>/pipeline/<run>.done`) and its `done` paths exist; a command cut short is run again
+  and finishes what is missing itself (synth, prepare, predict and drive skip what they wrote whole);
 - `fit`: LightningCLI config files (applied in order: trainer, data, model, size overlays) trained into
   `<logs>/<run>` and then tested from the run's checkpoint (gazeattn.runs.checkpoint_of); the run is complete
   once its `.done` marker exists. `foreach` expands a stage over the product of value lists (`zip: true`: over
   the lists side by side).
 Strings may hold `{name}` (a foreach value), `{logs}`, `{report}`, `{data}` and `{ckpt:<run>}` (the checkpoint
-of a finished fit run). The pipeline's one data root and one log root reach every stage through these: a stage
+of a finished fit run). A killed pipeline leaves nothing a rerun trips on: every file is written to a temporary
+name and renamed (checkpoints too: gazeattn.checkpoints.AtomicCheckpointIO), and the temporaries of dead
+processes are removed at the start (`sweep_temporaries`). The pipeline's one data root and one log root reach every stage through these: a stage
 config's own paths are only its defaults when run alone. `overrides` adds arguments to named stages (tests use
 it to shrink steps, frames and batches).
 """
@@ -20,6 +24,7 @@ import itertools
 import os
 import re
 import shlex
+import shutil
 import subprocess
 import sys
 import time
@@ -145,18 +150,29 @@ class Pipeline:
             for extra in self.expand(stage):
                 label = stage.name + (" " + " ".join(f"{k}={v}" for k, v in extra.items()) if extra else "")
                 run = self.fill(stage.run_name or stage.name, extra) if stage.fit is not None else None
-                log = self.logs / run / "pipeline.log" if run else self.logs / "pipeline" / f"{stage.name}.log"
-                jobs.append(Job(stage, extra, label, after, log))
+                job = Job(stage, extra, label, after, self.logs / run / "pipeline.log" if run else Path())
+                if not run:
+                    job.log = self.marker(job).with_suffix(".log")
+                jobs.append(job)
         return jobs
+
+    def marker(self, job: Job) -> Path:
+        """A command run's completion marker: `<logs>/pipeline/<stage>[_<values>].done`."""
+        name = "_".join([job.stage.name, *(re.sub(r"[^\w.-]+", "-", str(v)) for v in job.extra.values())])
+        return self.logs / "pipeline" / f"{name}.done"
 
     def run_job(self, job: Job) -> str:
         """Run one job unless its outputs are complete; "done" or "skipped"."""
         stage, extra = job.stage, job.extra
         if stage.run is not None:
-            done = [Path(self.fill(p, extra)) for p in stage.done]
-            if done and all(p.exists() for p in done):
+            marker = self.marker(job)
+            if marker.exists() and all(Path(self.fill(p, extra)).exists() for p in stage.done):
                 return "skipped"
-            self.call([*shlex.split(self.fill(stage.run, extra)), *self.overrides.get(stage.name, [])], job)
+            argv = [*shlex.split(self.fill(stage.run, extra)), *self.overrides.get(stage.name, [])]
+            self.call(argv, job)
+            marker.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_path(marker) as tmp:
+                tmp.write_text(f"gazeattn {shlex.join(argv)}\n")
             return "done"
         run = self.fill(stage.run_name or stage.name, extra)
         run_dir = self.logs / run
@@ -178,7 +194,8 @@ class Pipeline:
         if stage.test:
             print(f"[demo] {job.label}: testing its checkpoint", flush=True)
             self.call(["test", *configs, *logger, *args, "--ckpt_path", str(checkpoint_of(run_dir))], job)
-        marker.write_text(str(checkpoint_of(run_dir)) + "\n")
+        with atomic_path(marker) as tmp:
+            tmp.write_text(str(checkpoint_of(run_dir)) + "\n")
         return "done"
 
     def run_stage(self, stage: Stage) -> None:
@@ -239,6 +256,35 @@ class Pipeline:
             job.wall = job.end - job.start
             cpu = "" if job.cpu is None else f", {job.cpu:.0f} CPU s"
             print(f"[demo] {job.label}: done in {job.wall:.0f} s{cpu}", flush=True)
+
+
+TEMPORARY = re.compile(r"^\..+\.(\d+)\.tmp$")  # gazeattn.io.atomic_path's: .<name>.<pid>.tmp
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def sweep_temporaries(roots: list[Path]) -> list[Path]:
+    """Remove the atomic writers' temporaries (files or folders) that processes no longer alive left under
+    `roots` (a killed run's); the paths removed. A live process's temporaries are left alone."""
+    removed = []
+    for root in roots:
+        for folder, dirs, files in os.walk(root):
+            for name in [*dirs, *files]:
+                match = TEMPORARY.match(name)
+                if match and not _alive(int(match.group(1))):
+                    path = Path(folder, name)
+                    shutil.rmtree(path, ignore_errors=True) if path.is_dir() else path.unlink(missing_ok=True)
+                    removed.append(path)
+            dirs[:] = [d for d in dirs if not TEMPORARY.match(d)]
+    return removed
 
 
 def _cpu_seconds() -> float:
@@ -340,6 +386,9 @@ def demo(
     pipeline = Pipeline(Path(logs), {"logs": logs, "report": report, "data": data}, overrides=overrides,
                         launcher=launcher, resources=resources, threads=threads)
     start = time.perf_counter()
+    removed = sweep_temporaries([Path(logs), Path(report), Path(data)])
+    if removed:
+        print(f"[demo] removed {len(removed)} temporary file(s) of killed runs, e.g. {removed[0]}", flush=True)
     todo = pipeline.jobs([s for s in stages if not only or s.name in only])
     pipeline.run(todo, parallel=len(todo) if launcher != "local" else jobs)
     total = time.perf_counter() - start

@@ -116,8 +116,8 @@ def test_every_config_file_is_used_by_a_pipeline():
                 argv = shlex.split(expander.fill(stage.run, extra))
                 used |= {ROOT / argv[i + 1] for i, a in enumerate(argv) if a == "--config"}
     unused = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "configs").rglob("*.yaml") if p not in used)
-    # parsed below: the RGB-only ablation, and the paper's closed loop (run after the paper pipeline)
-    assert unused == ["configs/gaze/intention_rgb_branch.yaml", "configs/paper/drive.yaml"]
+    # parsed below: the RGB-only ablation
+    assert unused == ["configs/gaze/intention_rgb_branch.yaml"]
 
 
 @pytest.mark.parametrize("size", ["demo", "paper"])

@@ -99,12 +99,23 @@ def test_workers_drive_the_same_episodes(driven, setup):
     assert (tmp / "workers" / EPISODES).read_text().splitlines() == mine
 
 
+def test_max_steps_ends_every_episode_unfinished_after_that_many_steps(setup):
+    tmp, path, _ = setup
+    out = tmp / "capped"
+    assert main(["drive", "--config", str(path), f"--out={out}", "--max_steps=3", "--agents=[expert]"]) == 0
+    lines = read_episodes(out / EPISODES)
+    assert len(lines) == 2 and all(r["end"] == "max_steps" and not r["success"] for r in lines)
+    assert [r["duration"] for r in lines] == [0.3, 0.3]  # 3 steps of 0.1 s
+    assert all(r["route_completion"] < 10 and 0 < r["distance"] < 1 for r in lines)  # it barely started
+
+
 @pytest.mark.parametrize("override, message", [
     (["--tasks=[parking]"], "tasks: unknown task 'parking'"),
     (["--conditions=[{name: x, town: Town09, weathers: [ClearNoon]}]"], "conditions.x.town: unknown town 'Town09'"),
     (["--conditions=[{name: x, town: Town01, weathers: [Snow]}]"], "conditions.x.weathers: unknown weather 'Snow'"),
     (["--conditions=[tundra]"], "conditions: unknown condition 'tundra'"),
     (["--episodes=0"], "episodes: must be >= 1"),
+    (["--max_steps=0"], "max_steps: must be >= 1"),
     (["--gaze=null"], "gaze: the 'hard' agent"),
     (["--corl2017=null"], "corl2017: the blind agent needs"),
     (["--agents=[nowhere/*]"], "agents: 'nowhere/\\*' matches no run folder"),

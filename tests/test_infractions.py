@@ -3,8 +3,14 @@
 import numpy as np
 import pytest
 
-from gazeattn.synthetic.actors import GREEN, RED
-from gazeattn.synthetic.collisions import EGO_MASS, Contacts, Footprints, overlaps, static_footprints
+from gazeattn.synthetic.actors import COMMITTED, GREEN, RED, YELLOW, red_light_stop
+from gazeattn.synthetic.collisions import (
+    EGO_MASS,
+    Contacts,
+    Footprints,
+    overlaps,
+    static_footprints,
+)
 from gazeattn.synthetic.episodes import cil_targets, town
 from gazeattn.synthetic.expert import Controls
 from gazeattn.synthetic.goals import draw_route
@@ -144,6 +150,38 @@ def test_red_light_run_when_the_front_crosses_the_stop_line_at_red(tw):
     assert red_lights_run(route, line - 0.3, line + 0.3, states) == 1
     assert red_lights_run(route, line - 0.6, line - 0.3, states) == 0  # not there yet
     assert red_lights_run(route, line, line + 0.5, states) == 0  # crossed before
+
+
+def test_a_vehicle_stops_for_red_until_its_front_is_at_the_stop_line_and_keeps_to_a_yellow_stop(tw):
+    route = plan_route(tw, np.random.default_rng(1), 600.0)
+    j = route.junctions[0]
+    states = np.full(len(tw.light_obj), RED)
+    assert stop_line(j.s_stop) - EGO[0] == pytest.approx(j.s_stop + COMMITTED)  # the front at the line
+    # overshooting its stop point by 0.8 m (the old rule let it go from 0.5 m: the expert ran 51 reds in 160
+    # episodes), it still stops; with its front over the line it goes on
+    assert red_light_stop(route, j.s_stop + 0.8, 1.5, states) == j.s_stop
+    assert red_light_stop(route, j.s_stop + 1.1, 1.5, states) == np.inf
+    states[:] = YELLOW
+    # braking for a yellow, behind its plan: 0.95 m before the stop point at 3.5 m/s (3.5^2 / 12 = 1.02 m to
+    # stop at 6 m/s^2; 1.95 m to the line): it keeps stopping (the old rule, to the stop point at 4 m/s^2, went)
+    assert red_light_stop(route, j.s_stop - 0.95, 3.51, states) == j.s_stop
+    assert red_light_stop(route, j.s_stop - 4.5, 8.3, states) == np.inf  # 5.55 m to the line, 5.74 to stop: it goes
+    assert red_light_stop(route, j.s_stop - 7.0, 8.3, states) == j.s_stop
+    states[:] = GREEN
+    assert red_light_stop(route, j.s_stop - 1.0, 8.3, states) == np.inf
+
+
+@pytest.mark.parametrize("town_name", ["Town01", "Town02"])
+def test_the_expert_runs_no_red_light(town_name):
+    from gazeattn.driving.agents import ExpertAgent
+    from gazeattn.driving.runner import run_episodes
+    from gazeattn.driving.suite import Condition, Suite
+
+    suite = Suite(tasks=["navigation"], conditions=[Condition("c", town_name, ["ClearNoon"])], episodes=4, seed=0)
+    results = list(run_episodes(suite.plan(), ExpertAgent(), 0))
+    assert all(r["success"] for r in results)
+    assert sum(r["infractions"]["red_light"] for r in results) == 0, results
+    assert sum(r["distance"] for r in results) > 800  # metres past junctions, lights of every phase
 
 
 def test_monitor_counts_a_forced_red_light_and_ends_at_a_route_deviation(tw):

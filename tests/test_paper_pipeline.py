@@ -31,8 +31,10 @@ GAZE = [*STEPS, "--data.init_args.batch_size", "1"]
 AGENTS = [*STEPS, "--data.init_args.batch_size", "2"]
 PREDICT = ["--data.init_args.batch_size", "4", "--trainer.enable_progress_bar", "false"]
 REPORT = ["--mask_frame", "3"]  # the frame of Figure 4: the tiny SeqVal has 12
+# one short episode per agent, cut after 2 steps (the paper-size gaze model online is seconds a step on a CPU)
+DRIVE = ["--tasks", "[straight]", "--conditions", "[training]", "--episodes", "1", "--max_steps", "2"]
 OVERRIDES = {"synth": SYNTH, "gaze_branches": GAZE, "gaze_fusion": GAZE, "gaze_intention": GAZE,
-             "gaze_baselines": GAZE, "attention": PREDICT, "agents": AGENTS, "report": REPORT}
+             "gaze_baselines": GAZE, "attention": PREDICT, "agents": AGENTS, "drive": DRIVE, "report": REPORT}
 GAZE_RUNS = ("rgb_branch", "flow_branch", "fusion", "intention", "mean_map", "mlnet", "rmdn", "deepgaze")
 
 
@@ -56,6 +58,7 @@ def test_the_paper_pipeline_runs_as_written(workspace):
     assert len(list(attention.glob("Seq*/data_*.h5"))) == 4
     report = (workspace / "reports" / "paper" / "report.md").read_text()
     assert "Intention-Branched DR(eye)VE" in report and "| dual | 3 |" in report
+    assert "## Table III" in report and "| expert | 1 | 1 |" in report and "| dual_raw | 3 | 3 |" in report
 
 
 def readme_commands() -> list[str]:
@@ -71,7 +74,7 @@ def test_the_readme_scaling_up_commands_run_as_written(workspace):
     assert len(commands) >= 8
     for command in commands:
         argv = shlex.split(command)[1:]
-        extra = {"synth": SYNTH, "predict": PREDICT}.get(argv[0], [])
+        extra = {"synth": SYNTH, "predict": PREDICT, "drive": DRIVE}.get(argv[0], [])
         if argv[0] in ("fit", "test"):
             extra = AGENTS if "configs/trainer/agent.yaml" in argv else GAZE
         assert main([*argv, *extra]) == 0, command
@@ -80,3 +83,5 @@ def test_the_readme_scaling_up_commands_run_as_written(workspace):
     assert (logs / "agents" / "dual" / "seed1" / TABLE2_ROW).is_file()
     table2 = Path("reports/paper/table2.md").read_text()
     assert "| dual | 1 |" in table2 and "| blind_mean | 1 |" in table2  # one seed, against the image-blind floor
+    table3 = Path("reports/paper/table3.md").read_text()
+    assert "| expert | 1 | 1 |" in table3 and "| dual | 1 | 1 |" in table3 and "| blind | 1 | 1 |" in table3

@@ -80,14 +80,47 @@ def test_a_killed_fit_resumes_from_its_last_checkpoint(tmp_path):
     assert (tmp_path / "logs" / "r" / DONE).is_file()
 
 
-def test_a_command_stage_is_skipped_when_its_outputs_exist(tmp_path):
+def test_a_command_stage_is_skipped_once_it_ended_well_and_its_outputs_exist(tmp_path):
     pipe, rec = _pipeline(tmp_path)
     stage = Stage("synth", run="synth --out {data}", done=[str(tmp_path / "out")])
+    (tmp_path / "out").mkdir()  # a killed synth leaves its folders: they alone do not make it complete
     pipe.run_stage(stage)
     assert rec.calls == [["synth", "--out", "D"]]
-    (tmp_path / "out").mkdir()
+    assert (tmp_path / "logs" / "pipeline" / "synth.done").read_text() == "gazeattn synth --out D\n"
     pipe.run_stage(stage)
     assert len(rec.calls) == 1
+    (tmp_path / "out").rmdir()  # outputs removed since: run again
+    pipe.run_stage(stage)
+    assert len(rec.calls) == 2
+    each = Stage("drive", run="drive {a}", foreach={"a": ["x/*", "y"]})
+    assert [pipe.marker(j).name for j in pipe.jobs([each])] == ["drive_x-.done", "drive_y.done"]
+
+
+def test_a_failed_command_writes_no_marker(tmp_path):
+    logs = tmp_path / "logs"
+    pipe = Pipeline(logs, {"logs": str(logs), "data": "D", "report": "R"}, cli=lambda argv: 1)
+    with pytest.raises(GazeattnError):
+        pipe.run_stage(Stage("synth", run="synth"))
+    assert not (logs / "pipeline" / "synth.done").exists()
+
+
+def test_sweep_removes_the_temporaries_of_dead_processes_only(tmp_path):
+    import os
+    import subprocess
+
+    from gazeattn.pipeline import sweep_temporaries
+
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    (tmp_path / "a" / f".table.md.{dead.pid}.tmp").mkdir(parents=True)  # a folder written atomically
+    (tmp_path / "a" / f".table.md.{dead.pid}.tmp" / "part").write_text("x")
+    (tmp_path / "a" / f".row.csv.{dead.pid}.tmp").write_text("x")
+    mine = tmp_path / "a" / f".row.csv.{os.getpid()}.tmp"  # a live writer's
+    mine.write_text("x")
+    (tmp_path / "a" / "row.csv.1.tmp").write_text("not ours: no leading dot")
+    removed = sweep_temporaries([tmp_path, tmp_path / "missing"])
+    assert sorted(p.name for p in removed) == sorted([f".row.csv.{dead.pid}.tmp", f".table.md.{dead.pid}.tmp"])
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == sorted([mine.name, "row.csv.1.tmp"])
 
 
 def test_overrides_are_appended_to_the_named_stage_alone(tmp_path):

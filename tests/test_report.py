@@ -120,10 +120,12 @@ def test_report_adds_table3_its_figure_and_the_closed_loop_claims(tmp_path):
     assert "](../logs/drive/videos/expert.mp4)" in text  # linked from the report's folder
     assert "expert drives: success 100% ± 0 over 1 seed(s), 1 episodes; route completion 100%; " in text
     assert "blind drives: success 0% ± 0 over 1 seed(s), 1 episodes" in text and "turns completed 0 of 1." in text
+    assert "raw drives: success 75% ± 35 over 2 seed(s), 4 episodes; route completion 85%; driving score 0.85." in text
     assert "The bounds: the expert succeeds in 100% of its episodes, the image-blind agent in 0%" in text
     assert "dual vs raw in closed loop: success 25% vs 75% (-50 points, spread 35): worse than raw." in text
     # offline dual is best (MAE 0.0165 vs 0.0215), closed loop raw: the offline best is not the best driver
-    assert "Offline order (test MAE, best first): dual, raw; closed-loop order (success): raw, dual." in text
+    assert ("Offline order (test MAE, best first): dual, raw; closed-loop order (success, then driving score): "
+            "raw, dual.") in text
     assert "The offline best is not the best driver" in text
 
 

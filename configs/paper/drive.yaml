@@ -1,5 +1,5 @@
-# gazeattn drive --config configs/paper/drive.yaml (closed loop, docs/driving.md), then
-# gazeattn table3 --episodes [lightning_logs/paper/drive] --out reports/paper/table3.md
+# gazeattn drive --config configs/paper/drive.yaml (closed loop, docs/driving.md): the paper pipeline's drive
+# stage; its report writes Table III (or: gazeattn table3 --episodes [lightning_logs/paper/drive])
 # CoRL2017 as published: 4 tasks x 4 conditions (training / new town, each under training / new weathers) x 25
 # episodes, for every trained agent and seed, the expert (upper bound) and the image-blind agent (lower bound).
 agents: [expert, blind, "lightning_logs/paper/agents/*/seed*"]

@@ -57,6 +57,11 @@ stages:
     run_name: agents/{agent}/seed{seed}
     args: [--seed_everything, "{seed}", --data.init_args.root, "{data}/corl2017"]
     foreach: {agent: [raw, hard, soft, baseline, dual, dual_raw], seed: [1, 2, 3]}
+  - name: drive   # the closed loop (Table III): every agent and seed, the expert and the image-blind agent
+    after: [agents]
+    run: >-
+      drive --config configs/paper/drive.yaml --agents '[expert, blind, "{logs}/agents/*/seed*"]'
+      --gaze {logs}/gaze/intention --corl2017 {data}/corl2017 --out {logs}/drive
   - name: report
     resources: {gpus_per_node: 0, cpus_per_task: 2, mem_gb: 8, timeout_min: 60}
     run: report --config configs/paper/report.yaml --logs {logs} --out {report} --cil_root {data}/corl2017

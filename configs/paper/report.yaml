@@ -11,3 +11,4 @@ cil_root: data/paper/corl2017
 mask_split: SeqVal
 mask_frame: 120
 lam: 0.5
+drive_run: drive   # Table III from the drive stage's episodes

@@ -50,6 +50,7 @@ class World:
     camera: CilSpec | None = None
     mount: Mount | None = None
     end_on_collision: bool = False
+    max_steps: int | None = None  # a smoke run's cap on each episode's steps
 
 
 def read_synth(path: str | Path | None) -> World:
@@ -196,7 +197,7 @@ def _drive(key: str, spec: EpisodeSpec, video: str | None) -> dict:
     agent = _STATE["agents"][key]
     env = _env(spec)
     recorder = EpisodeVideo(agent, env.cam.fps) if video else None
-    result = run_episode(env, spec, agent, recorder)
+    result = run_episode(env, spec, agent, recorder, _STATE["world"].max_steps)
     if recorder is not None:
         recorder.write(video)
     return {"agent": agent.name, "agent_seed": getattr(agent, "seed", None), "run": key, **result}
@@ -219,6 +220,7 @@ def drive(
     episodes: int = 25,
     seed: int | None = None,
     end_on_collision: bool = False,
+    max_steps: int | None = None,
     workers: int = 1,
     videos: bool = False,
 ) -> dict:
@@ -237,6 +239,8 @@ def drive(
         episodes: per task and condition (CoRL2017: 25).
         seed: the town seed, when not the synth config's.
         end_on_collision: end an episode at its first collision (NoCrash's rule).
+        max_steps: end every episode after this many steps, unfinished (a smoke run of large models, e.g. the
+            paper pipeline's test on a CPU; not for results).
         workers: episodes driven in parallel processes (results do not depend on it).
         videos: write an MP4 of each agent's first episode to `<out>/videos/`.
     """
@@ -244,6 +248,9 @@ def drive(
     if seed is not None:
         world.seed = seed
     world.end_on_collision = end_on_collision
+    if max_steps is not None and max_steps < 1:
+        raise GazeattnError(f"max_steps: must be >= 1, got {max_steps}")
+    world.max_steps = max_steps
     suite = Suite(tasks=list(tasks) if tasks is not None else Suite().tasks, conditions=pick_conditions(conditions),
                   episodes=episodes, seed=world.seed, end_on_collision=end_on_collision)
     plan = suite.plan()  # checks the suite: nothing is written for a bad one

@@ -24,20 +24,27 @@ def make_env(spec: EpisodeSpec, town_seed: int = 0, camera: CilSpec | None = Non
 
 
 def run_episode(env: DriveEnv, spec: EpisodeSpec, agent: Agent,
-                observe: Callable[[dict, dict, np.ndarray], None] | None = None) -> dict:
+                observe: Callable[[dict, dict, np.ndarray], None] | None = None, max_steps: int | None = None) -> dict:
     """Drive one episode to its end: the result (task, condition, start/goal, success, route completion %,
     distance m, duration s, turns completed, infractions by kind, end reason). observe(obs, info, action):
-    called at every step with what the agent saw and did (e.g. an episode video)."""
+    called at every step with what the agent saw and did (e.g. an episode video). max_steps: end it after
+    that many steps (end "max_steps", no success: for smoke runs of large models, not for results)."""
     obs, info = env.reset(seed=spec.seed, options={"pair": spec.pair})
     start, goal, route_length, timeout = info["start"], info["goal"], info["route_length"], info["timeout"]
     turns = curves(env.route(spec.pair))[:, 1]
     agent.reset()
+    steps = 0
     while True:
         action = agent.act(obs, info)
         if observe is not None:
             observe(obs, info, action)
         obs, _, terminated, truncated, info = env.step(action)
+        steps += 1
         if terminated or truncated:
+            break
+        if max_steps is not None and steps >= max_steps:
+            info.update(success=False, end="max_steps", totals=dict(env.monitor.totals),
+                        distance=env.monitor.distance, duration=env.world.t)
             break
     best_s = env.monitor.best_s
     return {

@@ -122,9 +122,10 @@ def drive_findings(lines: Sequence[Mapping], table: Sequence[Mapping], offline: 
     for name, e in rows.items():
         mine = [r for r in lines if r["agent"] == name]
         turns, done = sum(int(r.get("turns", 0)) for r in mine), sum(int(r.get("turns_completed", 0)) for r in mine)
+        turned = f"; turns completed {done} of {turns}" if turns else ""
         out.append(f"{name} drives: success {e['success_rate_mean']:.0f}% ± {e['success_rate_std']:.0f} over "
                    f"{e['seeds']} seed(s), {e['episodes']} episodes; route completion {e['route_completion_mean']:.0f}%; "
-                   f"driving score {e['driving_score_mean']:.2f}; turns completed {done} of {turns}.")
+                   f"driving score {e['driving_score_mean']:.2f}{turned}.")
     expert, blind = rows.get("expert"), rows.get("blind")
     if expert and blind:
         out.append(f"The bounds: the expert succeeds in {expert['success_rate_mean']:.0f}% of its episodes, the "
@@ -145,11 +146,15 @@ def drive_findings(lines: Sequence[Mapping], table: Sequence[Mapping], offline: 
     both = [n for n in trained if n in offline]
     if len(both) > 1:
         by_mae = sorted(both, key=lambda n: float(offline[n]["mae_mean"]))
-        by_success = sorted(both, key=lambda n: -float(rows[n]["success_rate_mean"]))
-        agree = by_mae[0] == by_success[0]
-        out.append(f"Offline order (test MAE, best first): {', '.join(by_mae)}; closed-loop order (success): "
-                   f"{', '.join(by_success)}. The offline best is {'also' if agree else 'not'} the best driver"
-                   f"{'' if agree else ': offline error is a weak predictor of driving (Codevilla et al. 2018)'}.")
+        by_driving = sorted(both, key=lambda n: (-float(rows[n]["success_rate_mean"]),
+                                                 -float(rows[n]["driving_score_mean"])))
+        agree = by_mae[0] == by_driving[0]
+        out.append(f"Offline order (test MAE, best first): {', '.join(by_mae)}; closed-loop order (success, then "
+                   f"driving score): {', '.join(by_driving)}. The offline best is {'also' if agree else 'not'} the "
+                   f"best driver{'' if agree else ': offline error is a weak predictor of driving (Codevilla et al. 2018)'}.")
+        if all(float(rows[n]["success_rate_mean"]) == 0 for n in both):
+            out.append("No trained agent reaches a goal: the closed loop ranks them by route completion and "
+                       "infractions alone, and says little about attention yet.")
     return out
 
 

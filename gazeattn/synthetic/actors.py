@@ -34,13 +34,23 @@ class LightSchedule:
         return np.where(phase < GREEN_S, GREEN, np.where(phase < GREEN_S + YELLOW_S, YELLOW, RED))
 
 
+COMMITTED = 1.05  # metres past the stop point where a vehicle's front (2.25 m ahead) reaches the stop line: it goes on
+YELLOW_DECEL = 6.0  # m/s^2: a vehicle stops for a yellow light if it can at this deceleration (8 is full brake)
+
+
 def red_light_stop(route: Route, s: float, v: float, states: np.ndarray) -> float:
-    """Arc length where a vehicle at s with speed v must stop for the next light, or inf if it may go."""
+    """Arc length where a vehicle at s with speed v must stop for the next light, or inf if it may go.
+
+    A vehicle that overshoots its stop point (braking lag, arc length in route-point steps) still stops until
+    its front is at the stop line. A yellow light is a stop where the vehicle can stop before the stop line
+    braking at YELLOW_DECEL, twice the planners' deceleration, so that a vehicle braking for it, lagging its
+    plan, does not change its mind.
+    """
     j = route.next_junction(s)
-    if j is None or s > j.s_stop + 0.5:
+    if j is None or s > j.s_stop + COMMITTED:
         return np.inf
     state = states[j.light]
-    if state == RED or (state == YELLOW and j.s_stop - s > v * v / (2 * 4.0)):
+    if state == RED or (state == YELLOW and j.s_stop + COMMITTED - s > v * v / (2 * YELLOW_DECEL)):
         return j.s_stop
     return np.inf
 
