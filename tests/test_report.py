@@ -57,13 +57,19 @@ def test_examples_callback_keeps_driving_frames_first(tmp_path):
         assert f["predicted"][1].min() >= 1.0  # the second kept batch (i = 1)
 
 
-def test_report_writes_tables_figures_and_checks_the_claims(tmp_path):
+def _pipeline_outputs(tmp_path: Path) -> tuple[Path, Path]:
+    """(logs, CoRL2017 root) as a pipeline leaves them for the report: runs, sidecars, mean map, examples."""
     logs, cil = tmp_path / "logs", tmp_path / "corl"
     _runs(logs)
     write_cil_root(cil, train_files=1, val_files=2, rows=20)
     write_attention(cil, "SeqVal")
     write_mean_map(cil)
     _examples_callback_output(logs / "gaze/ib")
+    return logs, cil
+
+
+def test_report_writes_tables_figures_and_checks_the_claims(tmp_path):
+    logs, cil = _pipeline_outputs(tmp_path)
     path = report_module.report(gaze_runs=list(GAZE), agents=["raw", "dual", "dual_raw"], seeds=[1, 2], logs=logs,
                                 out=tmp_path / "out", examples_run="gaze/ib", cil_root=cil, mask_frame=25)
     text = path.read_text()
@@ -102,12 +108,7 @@ def _drive_lines() -> list[dict]:
 
 
 def test_report_adds_table3_its_figure_and_the_closed_loop_claims(tmp_path):
-    logs, cil = tmp_path / "logs", tmp_path / "corl"
-    _runs(logs)
-    write_cil_root(cil, train_files=1, val_files=2, rows=20)
-    write_attention(cil, "SeqVal")
-    write_mean_map(cil)
-    _examples_callback_output(logs / "gaze/ib")
+    logs, cil = _pipeline_outputs(tmp_path)
     drive = logs / "drive"
     (drive / "videos").mkdir(parents=True)
     (drive / "episodes.jsonl").write_text("".join(json.dumps(x) + "\n" for x in _drive_lines()))
