@@ -3,18 +3,20 @@
 Each stage is skipped when its outputs are complete, so a second run only does what is missing. A stage is
 one of
 - `run`: a pipeline command line (e.g. `synth --config configs/demo/synth.yaml`), complete once it has ended
-  well (its marker `<logs>/pipeline/<run>.done`) and its `done` paths exist; a command cut short is run again
-  and finishes what is missing itself (synth, prepare, predict and drive skip what they wrote whole);
+  well (its marker `<logs>/pipeline/<stage>.done`) and its `done` paths exist; a command cut short is run
+  again and finishes what is missing itself (synth, prepare, predict and drive skip what they wrote whole);
 - `fit`: LightningCLI config files (applied in order: trainer, data, model, size overlays) trained into
   `<logs>/<run>` and then tested from the run's checkpoint (gazeattn.runs.checkpoint_of); the run is complete
   once its `.done` marker exists. `foreach` expands a stage over the product of value lists (`zip: true`: over
   the lists side by side).
 Strings may hold `{name}` (a foreach value), `{logs}`, `{report}`, `{data}` and `{ckpt:<run>}` (the checkpoint
-of a finished fit run). A killed pipeline leaves nothing a rerun trips on: every file is written to a temporary
-name and renamed (checkpoints too: gazeattn.checkpoints.AtomicCheckpointIO), and the temporaries of dead
-processes are removed at the start (`sweep_temporaries`). The pipeline's one data root and one log root reach every stage through these: a stage
+of a finished fit run). The pipeline's one data root and one log root reach every stage through these: a stage
 config's own paths are only its defaults when run alone. `overrides` adds arguments to named stages (tests use
 it to shrink steps, frames and batches).
+
+A killed pipeline leaves nothing a rerun trips on: every file is written to a temporary name and renamed
+(checkpoints too: gazeattn.checkpoints.AtomicCheckpointIO), and the temporaries of dead processes are removed
+at the start (`sweep_temporaries`). Each run's wall and CPU time go to `<logs>/pipeline/times.md`.
 """
 
 from __future__ import annotations
