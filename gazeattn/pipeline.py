@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from gazeattn.errors import GazeattnError
-from gazeattn.io import atomic_path
+from gazeattn.io import TEMPORARY, atomic_path
 from gazeattn.launcher import Launcher, submit_and_wait
 from gazeattn.runs import DONE, LAST_CHECKPOINT, checkpoint_of
 from gazeattn.workers import available_cores, core_sets, job_env
@@ -260,16 +260,13 @@ class Pipeline:
             print(f"[demo] {job.label}: done in {job.wall:.0f} s{cpu}", flush=True)
 
 
-TEMPORARY = re.compile(r"^\..+\.(\d+)\.tmp$")  # gazeattn.io.atomic_path's: .<name>.<pid>.tmp
-
-
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    except PermissionError:
-        return True
+    except PermissionError:  # someone else's process
+        pass
     return True
 
 

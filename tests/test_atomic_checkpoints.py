@@ -11,7 +11,7 @@ from reliability_helpers import agent_args, cil_root
 
 from gazeattn.checkpoints import AtomicCheckpointIO
 from gazeattn.cli import lightning_main
-from gazeattn.pipeline import TEMPORARY
+from gazeattn.io import TEMPORARY
 
 
 def test_a_checkpoint_is_renamed_into_place_and_a_failed_write_leaves_nothing(tmp_path, monkeypatch):

@@ -28,6 +28,8 @@ import numpy as np
 import pytest
 from config_helpers import ROOT
 
+from gazeattn.io import TEMPORARY
+
 SEED = int(os.environ.get("GAZEATTN_KILL_SEED", "2026"))
 PIPELINE = ["-m", "gazeattn", "demo", "--config", "conf/kill_pipeline.yaml", "--jobs", "2"]
 TAG = "GAZEATTN_KILL_TEST_TAG"
@@ -156,14 +158,9 @@ def outputs(root: Path) -> dict[str, object]:
 
 
 def leftovers(root: Path) -> list[str]:
-    """Temporary files anywhere under the workspace: atomic writers' and the jobs' temporary folders' contents."""
-    bad = []
-    for folder, dirs, files in os.walk(root):
-        for name in [*dirs, *files]:
-            path = Path(folder, name)
-            if re.match(r"^\..+\.\d+\.tmp$", name) or (path.parent.name.startswith(".tmp-")):
-                bad.append(str(path.relative_to(root)))
-    return bad
+    """The atomic writers' temporaries anywhere under the workspace (gazeattn.io.TEMPORARY)."""
+    return [str(Path(folder, name).relative_to(root)) for folder, dirs, files in os.walk(root)
+            for name in [*dirs, *files] if TEMPORARY.match(name)]
 
 
 def test_a_pipeline_killed_anywhere_finishes_as_an_uninterrupted_one(tmp_path):

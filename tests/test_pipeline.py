@@ -115,11 +115,13 @@ def test_sweep_removes_the_temporaries_of_dead_processes_only(tmp_path):
     (tmp_path / "a" / f".table.md.{dead.pid}.tmp").mkdir(parents=True)  # a folder written atomically
     (tmp_path / "a" / f".table.md.{dead.pid}.tmp" / "part").write_text("x")
     (tmp_path / "a" / f".row.csv.{dead.pid}.tmp").write_text("x")
+    (tmp_path / "a" / f".expert.mp4.{dead.pid}.tmp.mp4").write_text("x")  # atomic_path(suffix=".mp4")'s
     mine = tmp_path / "a" / f".row.csv.{os.getpid()}.tmp"  # a live writer's
     mine.write_text("x")
     (tmp_path / "a" / "row.csv.1.tmp").write_text("not ours: no leading dot")
     removed = sweep_temporaries([tmp_path, tmp_path / "missing"])
-    assert sorted(p.name for p in removed) == sorted([f".row.csv.{dead.pid}.tmp", f".table.md.{dead.pid}.tmp"])
+    assert sorted(p.name for p in removed) == sorted([f".row.csv.{dead.pid}.tmp", f".table.md.{dead.pid}.tmp",
+                                                      f".expert.mp4.{dead.pid}.tmp.mp4"])
     assert sorted(p.name for p in (tmp_path / "a").iterdir()) == sorted([mine.name, "row.csv.1.tmp"])
 
 

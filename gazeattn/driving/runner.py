@@ -43,8 +43,7 @@ def run_episode(env: DriveEnv, spec: EpisodeSpec, agent: Agent,
         if terminated or truncated:
             break
         if max_steps is not None and steps >= max_steps:
-            info.update(success=False, end="max_steps", totals=dict(env.monitor.totals),
-                        distance=env.monitor.distance, duration=env.world.t)
+            info.update(env.end_info("max_steps"))
             break
     best_s = env.monitor.best_s
     return {

@@ -7,12 +7,12 @@ and the steer / throttle / brake bars.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from gazeattn.io import atomic_path
 from gazeattn.reports.figures import overlay
 from gazeattn.vocab import COMMANDS
 
@@ -64,18 +64,14 @@ class EpisodeVideo:
         path = Path(path)
         if not self.frames:
             raise ValueError("EpisodeVideo: no frames to write")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.mp4")  # OpenCV picks the container by the suffix
         h, w = self.frames[0].shape[:2]
-        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))
-        try:
-            if not writer.isOpened():
-                raise OSError(f"{tmp}: OpenCV cannot write mp4v here")
-            for frame in self.frames:
-                writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
-            writer.release()
-            os.replace(tmp, path)
-        finally:
-            writer.release()
-            tmp.unlink(missing_ok=True)
+        with atomic_path(path, suffix=".mp4") as tmp:  # OpenCV picks the container by the suffix
+            writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))
+            try:
+                if not writer.isOpened():
+                    raise OSError(f"{tmp}: OpenCV cannot write mp4v here")
+                for frame in self.frames:
+                    writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+            finally:
+                writer.release()
         return path

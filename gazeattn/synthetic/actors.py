@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from gazeattn.synthetic.collisions import EGO_HALF
 from gazeattn.synthetic.expert import PEDESTRIAN_GAP, VEHICLE_GAP, longitudinal, speed_limit
-from gazeattn.synthetic.route import STEP, STOP_BEFORE_NODE, Route, plan_route
+from gazeattn.synthetic.route import STEP, STOP_BEFORE_NODE, STOP_LINE_BEFORE_NODE, Route, plan_route
 from gazeattn.synthetic.town import ROAD_HALF, SIDEWALK, Town, right_of
 
 __all__ = ["LightSchedule", "Traffic", "Pedestrians", "GREEN", "YELLOW", "RED", "red_light_stop"]
@@ -34,7 +35,8 @@ class LightSchedule:
         return np.where(phase < GREEN_S, GREEN, np.where(phase < GREEN_S + YELLOW_S, YELLOW, RED))
 
 
-COMMITTED = 1.05  # metres past the stop point where a vehicle's front (2.25 m ahead) reaches the stop line: it goes on
+# metres past the stop point where a vehicle's front reaches the stop line (1.05): past it, it goes on
+COMMITTED = STOP_BEFORE_NODE - STOP_LINE_BEFORE_NODE - EGO_HALF[0]
 YELLOW_DECEL = 6.0  # m/s^2: a vehicle stops for a yellow light if it can at this deceleration (8 is full brake)
 
 

@@ -124,8 +124,7 @@ class DriveEnv(gym.Env):
             frame = self.world.observe(self.dt)
         info = self._info(frame, step)
         if step.end is not None:
-            info.update(success=step.end == "goal", end=step.end, totals=dict(self.monitor.totals),
-                        distance=self.monitor.distance, duration=self.world.t)
+            info.update(self.end_info(step.end))
         reward = float(self.monitor.best_s - best)
         return self._observe(frame), reward, step.end in TERMINAL, step.end not in (None, *TERMINAL), info
 
@@ -140,6 +139,12 @@ class DriveEnv(gym.Env):
         self._obs = {"rgb": rgb, "rgb_hires": rgb_hires,
                      "speed": np.array([min(frame.speed, MAX_SPEED)], dtype=np.float32), "command": int(frame.command)}
         return self._obs
+
+    def end_info(self, end: str) -> dict[str, Any]:
+        """What `info` carries at an episode's end: success (the goal reached), the end reason, the infraction
+        totals, the distance driven (m) and the duration (s)."""
+        return {"success": end == "goal", "end": end, "totals": dict(self.monitor.totals),
+                "distance": self.monitor.distance, "duration": self.world.t}
 
     def _info(self, frame: Frame, step: Step) -> dict[str, Any]:
         c = frame.clean

@@ -13,7 +13,7 @@ import numpy as np
 
 from gazeattn.synthetic.actors import RED
 from gazeattn.synthetic.collisions import EGO_HALF, Contacts
-from gazeattn.synthetic.route import STOP_BEFORE_NODE, Route
+from gazeattn.synthetic.route import STOP_BEFORE_NODE, STOP_LINE_BEFORE_NODE, Route
 from gazeattn.synthetic.town import LANE, ROAD_HALF
 from gazeattn.synthetic.world import Frame, World
 
@@ -52,7 +52,7 @@ def lane_shares(lateral: float, in_junction: bool) -> tuple[float, float]:
 
 def stop_line(s_stop: float) -> float:
     """Arc length of a junction's stop line, given where the vehicle centre halts for it (s_stop)."""
-    return s_stop + STOP_BEFORE_NODE - (ROAD_HALF + 0.9)
+    return s_stop + STOP_BEFORE_NODE - STOP_LINE_BEFORE_NODE
 
 
 def timeout_s(route_length: float) -> float:

@@ -14,8 +14,9 @@ __all__ = ["Junction", "Route", "plan_route", "TURN_IN", "COMMAND_DISTANCE"]
 TURN_IN = 7.0  # a turn's curve starts this far before the junction centre and ends as far after it
 COMMAND_DISTANCE = 20.0  # metres before a junction's curve at which the planner gives its command
 STEP = 0.5  # metres between route points
+STOP_LINE_BEFORE_NODE = ROAD_HALF + 0.9  # a junction's stop line, this far before its centre
 # a vehicle's centre halts this far before a junction centre: 1 m before the stop line, half a car length back
-STOP_BEFORE_NODE = ROAD_HALF + 0.9 + 1.0 + 2.3
+STOP_BEFORE_NODE = STOP_LINE_BEFORE_NODE + 1.0 + 2.3
 
 
 @dataclass
