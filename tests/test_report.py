@@ -12,9 +12,9 @@ from driving_helpers import write_attention, write_cil_root, write_mean_map
 
 from gazeattn.callbacks.test_examples import SaliencyTestExamples
 from gazeattn.errors import DataError
+from gazeattn.overlays import overlay
 from gazeattn.reports import report as report_module
 from gazeattn.reports.blind import blind_rows
-from gazeattn.reports.figures import overlay
 from gazeattn.runs import CURVE as CURVE_FILE
 from gazeattn.runs import EXAMPLES as EXAMPLES_FILE
 from gazeattn.runs import write_table1_row, write_table2_row

@@ -11,13 +11,14 @@ import yaml
 from lightning.pytorch import LightningDataModule, Trainer
 from saliency_helpers import DEMO, TinyGazeDataModule, make_batch
 
-from gazeattn.callbacks.saliency_images import grid, overlay
+from gazeattn.callbacks.saliency_images import grid
 from gazeattn.cli import main
 from gazeattn.metrics.functional import cc, kld
 from gazeattn.models.dreyeve import MultiBranch, SaliencyBranch
 from gazeattn.models.gaze_model import GazeModel
 from gazeattn.models.mean_map import MeanMap
 from gazeattn.models.mlnet import MLNet
+from gazeattn.overlays import blend as overlay
 from gazeattn.tasks.saliency import SaliencyTask
 
 ROOT = Path(__file__).resolve().parents[1]

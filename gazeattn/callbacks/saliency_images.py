@@ -8,24 +8,12 @@ import torch
 from lightning.pytorch import Callback, LightningModule, Trainer
 from lightning.pytorch.loggers import TensorBoardLogger
 
-
-def heatmap(maps: torch.Tensor) -> torch.Tensor:
-    """(B, H, W) maps -> (B, 3, H, W) 'jet' colours in [0, 1], each map scaled by its own maximum."""
-    from matplotlib import colormaps
-
-    scaled = maps / maps.flatten(1).amax(dim=1).clamp_min(1e-12)[:, None, None]
-    lut = torch.as_tensor(colormaps["jet"](torch.linspace(0, 1, 256).numpy())[:, :3], dtype=torch.float32)
-    return lut[(scaled.clamp(0, 1) * 255).round().long()].permute(0, 3, 1, 2)
-
-
-def overlay(frames: torch.Tensor, maps: torch.Tensor, alpha: float = 0.5) -> torch.Tensor:
-    """(B, 3, H, W) frames in [0, 1] blended with the heat maps of (B, H, W) maps -> (B, 3, H, W)."""
-    return (1 - alpha) * frames.clamp(0, 1) + alpha * heatmap(maps)
+from gazeattn.overlays import blend
 
 
 def grid(frames: torch.Tensor, pred: torch.Tensor, target: torch.Tensor, pad: int = 2) -> torch.Tensor:
     """One row per sample: frame + predicted map | frame + ground truth -> (3, B (H + pad), 2 (W + pad))."""
-    pairs = torch.stack([overlay(frames, pred), overlay(frames, target)], dim=1)  # (B, 2, 3, H, W)
+    pairs = torch.stack([blend(frames, pred), blend(frames, target)], dim=1)  # (B, 2, 3, H, W)
     pairs = torch.nn.functional.pad(pairs, (0, pad, 0, pad), value=1.0)
     b, n, c, h, w = pairs.shape
     return pairs.permute(2, 0, 3, 1, 4).reshape(c, b * h, n * w)

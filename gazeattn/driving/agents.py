@@ -2,7 +2,7 @@
 
 ExpertAgent: the world's autopilot (info['expert']), the upper bound. BlindAgent: per-command mean
 controls, blind to the image and to speed, the lower bound (the means are Table II's blind_mean numbers:
-`gazeattn.reports.blind.command_means`, computed once there).
+`gazeattn.data.command_means.command_means`, computed once there).
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ class BlindAgent:
     @classmethod
     def from_table(cls, table: np.ndarray) -> BlindAgent:
         """The agent of a (5, >= 3) table of mean (steer, throttle, brake, ...) rows in COMMANDS order, such as
-        `gazeattn.reports.blind.command_means(index)` of the training split."""
+        `gazeattn.data.command_means.command_means(index)` of the training split."""
         table = np.asarray(table, dtype=np.float64)
         if table.ndim != 2 or table.shape[0] != len(COMMANDS) or table.shape[1] < 3:
             raise GazeattnError(f"means: expected a ({len(COMMANDS)}, >= 3) table in COMMANDS order, got {table.shape}")

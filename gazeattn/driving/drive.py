@@ -100,7 +100,7 @@ def build_agents(keys: list[str], gaze: str | None, gaze_cache: str | None,
             if corl2017 is None:
                 raise GazeattnError("corl2017: the blind agent needs the CoRL2017 root (its SeqTrain's means)")
             from gazeattn.data.cil_hdf5 import index_split
-            from gazeattn.reports.blind import command_means
+            from gazeattn.data.command_means import command_means
 
             agents[key] = BlindAgent.from_table(command_means(index_split(Path(corl2017) / "SeqTrain", speed_factor)))
         else:

@@ -1,7 +1,7 @@
 """Episode videos: what an agent saw (with its attention overlay) and did, as an MP4 (OpenCV, mp4v) at the env's fps.
 
 Each frame: the CoRL2017 camera's frame (88, 200) scaled up, the agent's attention map over it in 'jet'
-(`gazeattn.reports.figures.overlay`) where the agent has one, and a strip below with the command, the speed
+(`gazeattn.overlays.overlay`) where the agent has one, and a strip below with the command, the speed
 and the steer / throttle / brake bars.
 """
 
@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from gazeattn.io import atomic_path
-from gazeattn.reports.figures import overlay
+from gazeattn.overlays import overlay
 from gazeattn.vocab import COMMANDS
 
 __all__ = ["EpisodeVideo", "draw_frame"]

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from gazeattn.io import atomic_path
+from gazeattn.overlays import overlay
 
 
 def _pyplot():
@@ -18,22 +19,6 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def overlay(image: np.ndarray, attention: np.ndarray, alpha: float = 0.5) -> np.ndarray:
-    """An attention map (h, w) in 'jet' over an RGB image (H, W, 3) uint8 -> (H, W, 3) uint8 (the tensorboard blend)."""
-    import torch
-
-    from gazeattn.callbacks.saliency_images import overlay as blend
-
-    image = np.asarray(image)
-    if image.ndim != 3 or image.shape[2] != 3:
-        raise ValueError(f"image: expected (H, W, 3), got {image.shape}")
-    frame = torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1)[None].float() / 255
-    att = torch.as_tensor(np.asarray(attention, dtype=np.float32))[None, None]
-    att = torch.nn.functional.interpolate(att, size=image.shape[:2], mode="bilinear", align_corners=False)
-    out = blend(frame, att[:, 0].clamp_min(0), alpha)
-    return (out[0].permute(1, 2, 0) * 255).round().byte().numpy()
 
 
 def _save(fig, path: str | Path) -> Path:
