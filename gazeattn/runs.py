@@ -4,6 +4,8 @@ A run is one folder, `<logs>/<run>` (e.g. `lightning_logs/demo/gaze/rgb_branch`)
 tensorboard events, `config.yaml`, `checkpoints/` (`last.ckpt` and the ModelCheckpoint's kept one), and
 - `table1_row.csv` / `.md`: a gaze model's Table I row (SaliencyTask, `gazeattn test`);
 - `table2_row.csv` / `.md`: an agent's Table II row (AgentTask, `gazeattn test`);
+- `test_frames.npz`: each test frame's task-weighted errors, command and town (AgentTask, `gazeattn test`),
+  what the intervals resample;
 - `val_curve.csv`: an agent's test-set errors at every validation (the paper's Figure 7);
 - `test_examples.h5`: a few test frames with predicted and true maps (SaliencyTestExamples, Figure 5);
 - `.done`: the pipeline's marker of a finished fit-and-test, holding the checkpoint it tested.
@@ -18,9 +20,12 @@ import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+import numpy as np
+
 from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
 from gazeattn.metrics.control import TASKS
+from gazeattn.vocab import COMMANDS, NUM_INTENTIONS
 
 CHECKPOINTS = "checkpoints"
 LAST_CHECKPOINT = "last.ckpt"
@@ -29,6 +34,7 @@ TABLE1_ROW = "table1_row.csv"
 TABLE2_ROW = "table2_row.csv"
 CURVE = "val_curve.csv"
 EXAMPLES = "test_examples.h5"
+TEST_FRAMES = "test_frames.npz"
 
 # Table I row: (csv column, Markdown header); the first five are the paper's Table I, the rest the other metrics
 TABLE1_COLUMNS = (
@@ -50,8 +56,12 @@ TABLE1_COLUMNS = (
 )
 TABLE1_FIELDS = tuple(name for name, _ in TABLE1_COLUMNS)
 TABLE1_COUNTS = ("frames", "driving_frames")
-# Table II row: the agent, its seed and trained steps, the task-weighted errors and the per-task ones
-TABLE2_METRICS = ("mse", "mae", *(f"{k}_{t}" for k in ("mse", "mae") for t in TASKS))
+# Table II row: the agent, its seed and trained steps, the task-weighted errors, the per-task ones, and the
+# task-weighted errors of the row's frames of each command (`none` frames count only in the totals; a command
+# without frames: an empty cell; rows of older runs have no such columns and read as NaN)
+TABLE2_COMMANDS = COMMANDS[:NUM_INTENTIONS]  # follow, left, right, straight
+TABLE2_METRICS = ("mse", "mae", *(f"{k}_{t}" for k in ("mse", "mae") for t in TASKS),
+                  *(f"{k}_{c}" for k in ("mse", "mae") for c in TABLE2_COMMANDS))
 TABLE2_FIELDS = ("agent", "seed", "step", "town", *TABLE2_METRICS)
 ALL_TOWNS = "all"  # the town of a Table II row over the whole test split
 
@@ -168,15 +178,20 @@ def _fmt(value: object) -> str:
     return f"{value:.4f}" if isinstance(value, float) else str(value)
 
 
+def _csv_cell(value: object) -> object:
+    return "" if isinstance(value, float) and math.isnan(value) else value  # NaN (no frames): an empty cell
+
+
 def write_table2_row(folder: str | Path, rows: Mapping[str, object] | Sequence[Mapping[str, object]]) -> Path:
-    """Write one run's rows (agent, seed, step, town, mse, mae, per-task errors: the whole test split, town
-    "all", then one per town where known) as `table2_row.csv` and `.md`."""
+    """Write one run's rows (agent, seed, step, town, mse, mae, per-task and per-command errors: the whole test
+    split, town "all", then one per town where known) as `table2_row.csv` and `.md` (NaN: an empty CSV cell)."""
     folder = Path(folder)
     rows = [rows] if isinstance(rows, Mapping) else list(rows)
     with atomic_path(folder / TABLE2_ROW) as tmp, open(tmp, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=TABLE2_FIELDS)
         writer.writeheader()
-        writer.writerows({k: row.get(k, ALL_TOWNS if k == "town" else "") for k in TABLE2_FIELDS} for row in rows)
+        writer.writerows({k: _csv_cell(row.get(k, ALL_TOWNS if k == "town" else "")) for k in TABLE2_FIELDS}
+                         for row in rows)
     head = ("agent", "seed", "step", "town", "mse", "mae")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
              *("| " + " | ".join(_fmt(row.get(k, ALL_TOWNS if k == "town" else "")) for k in head) + " |"
@@ -204,6 +219,30 @@ def read_table2_rows(path: Path) -> list[dict[str, object]]:
                 raise DataError(path, f"column {field!r} is not a number: {row[field]!r}") from None
         out.append(parsed)
     return out
+
+
+# --- the test frames -----------------------------------------------------------------------------------------
+
+def write_test_frames(folder: str | Path, frames: Mapping[str, np.ndarray], towns: Sequence[str]) -> Path:
+    """Write an agent's test frames as `folder/test_frames.npz` (compressed, atomically): `ae`, `se` (N,) float64
+    (each frame's task-weighted absolute and squared error: their means are the row's mae and mse), `command`
+    (N,) int64 (gazeattn.vocab.COMMANDS), `town` (N,) int64 (an index into `towns`; -1: unknown), `towns` (T,) str."""
+    path = Path(folder) / TEST_FRAMES
+    arrays = {"ae": np.asarray(frames["ae"], np.float64), "se": np.asarray(frames["se"], np.float64),
+              "command": np.asarray(frames["command"], np.int64), "town": np.asarray(frames["town"], np.int64),
+              "towns": np.asarray(list(towns), dtype=str)}
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
+    return path
+
+
+def read_test_frames(run: str | Path) -> dict[str, np.ndarray]:
+    """The arrays of a run's test_frames.npz (see `write_test_frames`); DataError if the run has none."""
+    path = Path(run) / TEST_FRAMES
+    if not path.is_file():
+        raise DataError(path, "missing: run `gazeattn test` on this agent first")
+    with np.load(path) as f:
+        return {k: f[k] for k in f.files}
 
 
 # --- the validation curve -----------------------------------------------------------------------------------

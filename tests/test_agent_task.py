@@ -1,21 +1,27 @@
-"""AgentTask: the loss of the command's head, the lr decay, fit + test through the CLI, Table II rows and table."""
+"""AgentTask: the loss of the command's head, the lr decay, fit + test through the CLI, Table II rows (per town and
+per command), the test frames' errors, and the table."""
 
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from config_helpers import fit_configs
 from driving_helpers import write_attention, write_cil_root
+from lightning.pytorch import Trainer
 from torch import nn
+from torch.utils.data import DataLoader
 
 from gazeattn.cli import main
+from gazeattn.data.cil_hdf5 import index_split
 from gazeattn.errors import DataError
 from gazeattn.metrics.control import CODEVILLA_WEIGHTS
 from gazeattn.reports.table2 import summarise, table2
-from gazeattn.runs import write_curve_point
+from gazeattn.runs import TABLE2_COMMANDS, TABLE2_METRICS, TABLE2_ROW, read_test_frames, write_curve_point
 from gazeattn.runs import write_table2_row as write_row
 from gazeattn.tasks.agent import AgentTask
 
@@ -29,6 +35,38 @@ class Fixed(nn.Module):
 
     def forward(self, batch):
         return self.table[batch["command"]]
+
+
+class Given(nn.Module):
+    """Predicts what the batch says (`preds`), for hand-computed test errors."""
+
+    def forward(self, batch):
+        return batch["preds"]
+
+
+def test_test_rows_per_command_and_the_frames_by_hand(tmp_path):
+    """Frames of known commands and errors: the row's per-command errors by hand (right: no frame, an empty cell),
+    and the frames' file, in the loader's order, averaging to the row's task-weighted MAE and MSE."""
+    w = (0.5, 0.25, 0.125, 0.125)
+    # target - pred per frame: task-weighted |e| 0.5, 1.0, 0.5, 0.25, 1.0; e^2 0.5, 4.0, 2.0, 0.5, 2.0
+    errors = torch.tensor([[1.0, 0, 0, 0], [0, 4, 0, 0], [0, 0, 4, 0], [0, 0, 0, -2], [2, 0, 0, 0]])
+    command = torch.tensor([0, 0, 1, 3, 4])  # follow, follow, left, straight, none
+    batches = [{"preds": torch.zeros(n, 4), "target": errors[sl], "command": command[sl]}
+               for n, sl in ((3, slice(0, 3)), (2, slice(3, 5)))]
+    trainer = Trainer(logger=False, default_root_dir=tmp_path, accelerator="cpu", devices=1,
+                      enable_progress_bar=False, enable_model_summary=False)
+    trainer.test(AgentTask(Given(), weights=w), dataloaders=DataLoader(batches, batch_size=None))
+    (row,) = _read(tmp_path / TABLE2_ROW)
+    assert float(row["mae"]) == pytest.approx(3.25 / 5) and float(row["mse"]) == pytest.approx(9.0 / 5)
+    assert float(row["mae_follow"]) == pytest.approx(0.75) and float(row["mse_follow"]) == pytest.approx(2.25)
+    assert float(row["mae_left"]) == pytest.approx(0.5) and float(row["mse_straight"]) == pytest.approx(0.5)
+    assert row["mae_right"] == row["mse_right"] == ""  # no right frame: empty, not 0
+    frames = read_test_frames(tmp_path)
+    assert frames["ae"].tolist() == [0.5, 1.0, 0.5, 0.25, 1.0] and frames["se"].tolist() == [0.5, 4.0, 2.0, 0.5, 2.0]
+    assert frames["command"].tolist() == [0, 0, 1, 3, 4] and frames["town"].tolist() == [-1] * 5
+    assert frames["towns"].shape == (0,)
+    assert frames["ae"].mean() == pytest.approx(float(row["mae"]), rel=1e-6)
+    assert frames["se"].mean() == pytest.approx(float(row["mse"]), rel=1e-6)
 
 
 def test_loss_is_the_task_weighted_mse_of_the_command_head():
@@ -160,16 +198,52 @@ def test_test_rows_per_town_add_up_to_the_whole_split(tmp_path):
     for key in ("mse", "mae", "mae_steer"):  # Town01 holds 12 test frames, Town02 24
         whole = (12 * float(rows["Town01"][key]) + 24 * float(rows["Town02"][key])) / 36
         assert float(rows["all"][key]) == pytest.approx(whole, rel=1e-5)
+    frames = read_test_frames(run)  # in the split's order: each row's errors, per command, are its frames' means
+    test = index_split(root / "SeqVal")
+    assert frames["command"].tolist() == test.command.tolist() and list(frames["towns"]) == ["Town01", "Town02"]
+    assert frames["town"].tolist() == [0] * 12 + [1] * 24
+    for town, row in rows.items():
+        mine = np.ones(36, bool) if town == "all" else frames["town"] == ["Town01", "Town02"].index(town)
+        assert frames["ae"][mine].mean() == pytest.approx(float(row["mae"]), rel=1e-6)
+        assert frames["se"][mine].mean() == pytest.approx(float(row["mse"]), rel=1e-6)
+        for c, command in enumerate(TABLE2_COMMANDS):
+            of = mine & (frames["command"] == c)
+            for kind, key in (("mae", "ae"), ("mse", "se")):
+                cell = row[f"{kind}_{command}"]
+                assert (cell == "") if not of.any() else float(cell) == pytest.approx(frames[key][of].mean(), rel=1e-6)
     text = table2([logs], out=tmp_path / "t2.md", cil_root=root)
     assert "| blind_mean | 1 |" in text and "MAE / blind" in text and "Per town" in text
     assert f"{float(rows['Town02']['mae']):.4f} ± 0.0000" in text.split("Per town")[1]
+
+
+def test_table2_reads_old_rows_without_per_command_columns(tmp_path):
+    """A row of a run tested before the per-command columns: its agent's per-command cells are n/a, the rest as
+    before; a new run's per-command MAE is listed (mean ± std over seeds) after the per-task one."""
+    old = tmp_path / "old" / TABLE2_ROW
+    old.parent.mkdir()
+    tasks = ("steer", "throttle", "brake", "speed")
+    header = ["agent", "seed", "step", "town", "mse", "mae", *(f"{k}_{t}" for k in ("mse", "mae") for t in tasks)]
+    old.write_text(",".join(header) + "\nraw,1,10,all,0.02,0.04," + ",".join(["0.01"] * 8) + "\n")
+    for seed, mae_left in ((1, 0.1), (2, 0.3)):
+        write_row(tmp_path / f"new{seed}", {"agent": "dual", "seed": seed, "step": 10, "mse": 0.01, "mae": 0.02,
+                                            "mae_left": mae_left, "mae_right": math.nan})
+    text = table2([tmp_path], out=tmp_path / "t2.md")
+    head, _, raw, dual = text.splitlines()[:4]
+    assert head.endswith("| MAE speed | MAE follow | MAE left | MAE right | MAE straight |")
+    assert head.startswith("| Agent | seeds | Multi-Task MSE (↓) | Multi-Task MAE (↓) | MSE vs raw | MAE vs raw |")
+    assert raw == ("| raw | 1 | 0.0200 ± 0.0000 | 0.0400 ± 0.0000 | — | — | "
+                   + " | ".join(["0.0100 ± 0.0000"] * 4) + " | n/a | n/a | n/a | n/a |")
+    assert dual.startswith("| dual | 2 | 0.0100 ± 0.0000 | 0.0200 ± 0.0000 | -50.0% | -50.0% |")
+    assert dual.endswith("| 0.2000 ± 0.1414 | n/a | n/a |")  # left: (0.1, 0.3); right: NaN; straight: none
+    table = {r["agent"]: r for r in _read(tmp_path / "t2.csv")}
+    assert float(table["dual"]["mae_left_mean"]) == pytest.approx(0.2) and table["raw"]["mae_left_mean"] == "nan"
 
 
 def test_table2_summaries_do_not_depend_on_the_order_runs_finished():
     """Runs side by side finish in any order: the seeds' mean and std are the same floats, to the last bit."""
     rows = [{"agent": "raw", "seed": s, "town": "all", **{m: v * k for k, m in enumerate(("mse", "mae"), 1)}}
             for s, v in ((1, 0.06369616873214544), (2, 0.026978671376387032), (3, 0.004097352393619469))]
-    for k in ("mse_steer", "mse_throttle", "mse_brake", "mse_speed", "mae_steer", "mae_throttle", "mae_brake", "mae_speed"):
+    for k in TABLE2_METRICS[2:]:  # the per-task and per-command errors
         for r in rows:
             r[k] = 0.0
     assert summarise(rows) == summarise([rows[0], rows[2], rows[1]]) == summarise([rows[2], rows[0], rows[1]])

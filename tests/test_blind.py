@@ -10,9 +10,10 @@ import pytest
 from driving_helpers import frame_targets, image_for, write_cil_root
 
 from gazeattn.data.cil_hdf5 import file_towns, index_split
+from gazeattn.data.command_means import command_means
 from gazeattn.errors import DataError
 from gazeattn.metrics.control import TASKS
-from gazeattn.reports.blind import blind_rows, command_means, predict, towns_in_order
+from gazeattn.reports.blind import blind_rows, predict, towns_in_order
 
 FOLLOW, LEFT, RIGHT, STRAIGHT, NONE = 2.0, 3.0, 4.0, 5.0, 0.0  # CoRL2017 command codes
 NAN = float("nan")
@@ -84,6 +85,13 @@ def test_scores_of_both_predictors_on_the_split_and_per_town(root):
     town01, town02 = _row(rows, "blind_mean", "Town01"), _row(rows, "blind_mean", "Town02")
     assert town01["mae"] == pytest.approx(0.0975, abs=1e-6) and town01["mse"] == pytest.approx(0.01925, abs=1e-6)
     assert town02["mae"] == pytest.approx(0.0536875, abs=1e-6) and town02["mse"] == pytest.approx(0.011034375, abs=1e-6)
+    # per command (one test frame each): follow 0.475 * 0.2; left + 0.05 * 0.1; straight 0.4275 * 0.2 + 0.0475 * 0.25
+    per_command = {"follow": (0.095, 0.019), "left": (0.1, 0.0195), "right": (0.01, 0.002),
+                   "straight": (0.097375, 0.02006875)}
+    for command, (mae, mse) in per_command.items():
+        assert blind[f"mae_{command}"] == pytest.approx(mae, abs=1e-6), command
+        assert blind[f"mse_{command}"] == pytest.approx(mse, abs=1e-6), command
+    assert town01["mae_left"] == pytest.approx(0.1, abs=1e-6) and np.isnan(town01["mae_straight"])  # not in Town01
     speed = _row(rows, "blind_speed", "all")
     assert speed["mae_speed"] == 0.0 and speed["mse_speed"] == 0.0
     assert speed["mae"] == pytest.approx(0.07559375 - 0.05 * 0.075, abs=1e-6)

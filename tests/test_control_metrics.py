@@ -1,13 +1,23 @@
-"""Task-weighted control errors: Codevilla weights, hand-computed values, accumulation, merging, bad input."""
+"""Task-weighted control errors: Codevilla weights, hand-computed values, accumulation, merging, bad input, groups
+of frames and per-frame errors."""
 
 from __future__ import annotations
+
+import math
 
 import pytest
 import torch
 from torchmetrics import MetricCollection
 
 from gazeattn.metrics import TaskWeightedMAE, TaskWeightedMSE
-from gazeattn.metrics.control import CODEVILLA_WEIGHTS, TASKS, task_weighted_mae, task_weighted_mse
+from gazeattn.metrics.control import (
+    CODEVILLA_WEIGHTS,
+    TASKS,
+    FrameErrors,
+    GroupedControlErrors,
+    task_weighted_mae,
+    task_weighted_mse,
+)
 
 ERR = torch.tensor([[1.0, 2.0, 3.0, 4.0]])  # target - pred per task
 
@@ -98,3 +108,47 @@ def test_per_task_values_are_synced_like_compute():
     assert [float(v) for v in per.values()] == pytest.approx(want.tolist(), rel=1e-6)
     assert float(rank.compute()) == pytest.approx(float(task_weighted_mse(pred, target)), rel=1e-6)
     assert int(rank.se_count) == 5  # the local state is restored after the sync
+
+
+W = (0.5, 0.25, 0.125, 0.125)
+# target - pred of 5 frames and their commands (follow, follow, left, straight, none); with the weights W each
+# frame's task-weighted absolute error is 0.5, 1.0, 0.5, 0.25, 1.0 and its squared error 0.5, 4.0, 2.0, 0.5, 2.0
+FRAMES = torch.tensor([[1.0, 0, 0, 0], [0, 4, 0, 0], [0, 0, 4, 0], [0, 0, 0, -2], [2, 0, 0, 0]])
+COMMAND = torch.tensor([0, 0, 1, 3, 4])
+
+
+def test_grouped_errors_by_hand_with_an_absent_group_nan():
+    errors = GroupedControlErrors(("follow", "left", "right", "straight"), W)
+    zeros = torch.zeros(5, 4)
+    errors.update(zeros[:3], FRAMES[:3], COMMAND[:3])  # two batches; the none frame (4) is in no group
+    errors.update(zeros[3:], FRAMES[3:], COMMAND[3:])
+    got = errors.totals()
+    assert list(got) == [f"{k}_{c}" for c in ("follow", "left", "right", "straight") for k in ("mse", "mae")]
+    assert got["mae_follow"] == pytest.approx(0.75) and got["mse_follow"] == pytest.approx(2.25)  # (0.5 + 4) / 2
+    assert got["mae_left"] == pytest.approx(0.5) and got["mse_left"] == pytest.approx(2.0)
+    assert got["mae_straight"] == pytest.approx(0.25) and got["mse_straight"] == pytest.approx(0.5)
+    assert math.isnan(got["mae_right"]) and math.isnan(got["mse_right"])  # no right frame: NaN, not 0
+    assert all(math.isnan(v) for v in errors.totals().values())  # totals reset the metrics
+    errors.update(zeros, FRAMES, COMMAND)
+    assert errors.results("left")["mse_brake"] == pytest.approx(16.0)  # the per-task errors of one group
+    towns = GroupedControlErrors(("A/follow", "A/left", "AB/follow"), W)
+    towns.update(zeros, FRAMES, torch.tensor([0, 2, 1, -1, -1]))
+    assert towns.totals("A/") == pytest.approx({"mse_follow": 0.5, "mae_follow": 0.5, "mse_left": 2.0, "mae_left": 0.5})
+
+
+def test_frame_errors_by_hand_average_to_the_metrics():
+    frames = FrameErrors(("command",), W)
+    frames.update(torch.zeros(3, 4), FRAMES[:3], command=COMMAND[:3])
+    frames.update(torch.zeros(2, 4), FRAMES[3:], command=COMMAND[3:])
+    got = frames.compute()
+    assert got["ae"].tolist() == [0.5, 1.0, 0.5, 0.25, 1.0] and got["se"].tolist() == [0.5, 4.0, 2.0, 0.5, 2.0]
+    assert got["command"].tolist() == COMMAND.tolist() and got["ae"].dtype == torch.float64
+    gen = torch.Generator().manual_seed(3)
+    pred, target = torch.rand(7, 4, generator=gen), torch.rand(7, 4, generator=gen)
+    frames = FrameErrors()
+    frames.update(pred, target)
+    got = frames.compute()
+    assert float(got["ae"].mean()) == pytest.approx(float(task_weighted_mae(pred, target)), rel=1e-6)
+    assert float(got["se"].mean()) == pytest.approx(float(task_weighted_mse(pred, target)), rel=1e-6)
+    with pytest.raises(ValueError, match="labels"):
+        FrameErrors(("command",)).update(pred, target, town=COMMAND)

@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import h5py
+import numpy as np
 import pytest
 import torch
 from reliability_helpers import agent_args, cil_root, gaze_cache, read_row, run_cli, saliency_args
@@ -17,6 +18,7 @@ from test_attention_writer import _args as predict_args
 from test_attention_writer import predict_inputs
 
 from gazeattn.cli import main
+from gazeattn.runs import read_test_frames
 
 
 def _batch(args: list[str], size: int) -> list[str]:
@@ -61,11 +63,16 @@ def test_agent_fit_and_test_under_ddp(tmp_path):
     ckpt = str(runs / "ddp" / "checkpoints" / "last.ckpt")
     assert main(["test", *agent_args(cil, logs, version="one_test"), "--ckpt_path", ckpt]) == 0
     a = read_row(runs / "ddp" / "table2_row.csv")  # written into the run it tests
+    frames_a = read_test_frames(runs / "ddp")
     run_cli("test", [*agent_args(cil, logs, version="ddp_test"), "--ckpt_path", ckpt], processes=2)
     b = read_row(runs / "ddp" / "table2_row.csv")
     assert len(a) > 5 and a["step"] == b["step"] == 4
     for key, value in a.items():
         assert b[key] == pytest.approx(value, rel=1e-5, abs=1e-7), key
+    frames_b = read_test_frames(runs / "ddp")  # both ranks' frames, put back in the loader's order
+    assert len(frames_a["ae"]) == 12 and frames_b["command"].tolist() == frames_a["command"].tolist()
+    for key in ("ae", "se"):
+        np.testing.assert_allclose(frames_b[key], frames_a[key], rtol=1e-5, atol=1e-7, err_msg=key)
 
 
 def test_predict_under_ddp_writes_the_maps_of_one_process(tmp_path):

@@ -4,15 +4,19 @@ Default weights after Codevilla et al. (2018): inside the branch loss (weight 0.
 weighted steer 0.5, throttle 0.45, brake 0.05; the speed head has weight 0.05. Flattened per task:
 value = 0.95 * (0.5 e_steer + 0.45 e_throttle + 0.05 e_brake) + 0.05 e_speed, so the weights
 (0.475, 0.4275, 0.0475, 0.05) sum to 1. Any other 4 weights can be given (they are used as given).
+A frame's task-weighted error is sum_k w_k e_k, so each metric is the mean of its frames' (`FrameErrors`).
+`GroupedControlErrors` keeps both metrics per group of frames (a town, a command), updated by a group index.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import torch
-from torch import Tensor
+from torch import Tensor, nn
 from torchmetrics import Metric
+from torchmetrics.utilities import dim_zero_cat
 
 __all__ = [
     "TASKS",
@@ -21,6 +25,9 @@ __all__ = [
     "task_weighted_mae",
     "TaskWeightedMSE",
     "TaskWeightedMAE",
+    "control_results",
+    "GroupedControlErrors",
+    "FrameErrors",
 ]
 
 TASKS = ("steer", "throttle", "brake", "speed")
@@ -113,3 +120,82 @@ class TaskWeightedMAE(_TaskWeighted):
     """Task-weighted mean absolute error over (B, 4) steer, throttle, brake, speed (Table II)."""
 
     kind = "ae"
+
+
+def control_results(mse: TaskWeightedMSE, mae: TaskWeightedMAE) -> dict[str, float]:
+    """{mse, mae, mse_<task>, mae_<task>} of a pair of metrics (synced over processes; NaN where they saw no
+    frames), then both reset."""
+    out: dict[str, float] = {}
+    for kind, metric in (("mse", mse), ("mae", mae)):
+        with warnings.catch_warnings():  # a group without frames (a command absent from the test set) is NaN
+            warnings.filterwarnings("ignore", message=".*was called before the ``update`` method.*")
+            out[kind] = float(metric.compute())
+            out.update({f"{kind}_{task}": float(v) for task, v in metric.compute_per_task().items()})
+        metric.reset()
+    return out
+
+
+class GroupedControlErrors(nn.Module):
+    """TaskWeightedMSE and TaskWeightedMAE of each named group of frames, updated on the frames of its index."""
+
+    def __init__(self, groups: Sequence[str], weights: Sequence[float] = CODEVILLA_WEIGHTS) -> None:
+        super().__init__()
+        self.groups = tuple(groups)
+        self.mse = nn.ModuleList(TaskWeightedMSE(weights) for _ in self.groups)
+        self.mae = nn.ModuleList(TaskWeightedMAE(weights) for _ in self.groups)
+
+    def update(self, preds: Tensor, target: Tensor, group: Tensor) -> None:
+        """Update group k on the rows of (B, 4) preds and target whose (B,) `group` is k (-1: in no group)."""
+        for k in range(len(self.groups)):
+            rows = group == k
+            if rows.any():
+                self.mse[k].update(preds[rows], target[rows])
+                self.mae[k].update(preds[rows], target[rows])
+
+    def results(self, name: str) -> dict[str, float]:
+        """`control_results` of one group (NaN where no process saw a frame of it), then reset."""
+        k = self.groups.index(name)
+        return control_results(self.mse[k], self.mae[k])
+
+    def totals(self, prefix: str = "") -> dict[str, float]:
+        """{mse_<name>, mae_<name>}: the task-weighted errors of the groups named `<prefix><name>`, then reset."""
+        out: dict[str, float] = {}
+        for group in self.groups:
+            if group.startswith(prefix):
+                results = self.results(group)
+                out.update({f"{kind}_{group[len(prefix):]}": results[kind] for kind in ("mse", "mae")})
+        return out
+
+
+class FrameErrors(Metric):
+    """Each frame's task-weighted absolute error `ae` and squared error `se` (float64), with integer labels per
+    frame (e.g. its command), gathered over processes: rank 0's frames, then rank 1's, ..."""
+
+    is_differentiable = False
+    higher_is_better = False
+    full_state_update = False
+
+    def __init__(self, labels: Sequence[str] = (), weights: Sequence[float] = CODEVILLA_WEIGHTS, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.weights = tuple(float(w) for w in weights)
+        if len(self.weights) != len(TASKS):
+            raise ValueError(f"weights: expected 4 values for {', '.join(TASKS)}, got {len(self.weights)}")
+        self.labels = tuple(labels)
+        for name in ("ae", "se", *self.labels):
+            self.add_state(name, default=[], dist_reduce_fx="cat")
+
+    def update(self, preds: Tensor, target: Tensor, **labels: Tensor) -> None:
+        """Add (B, 4) predictions and targets, and a (B,) integer tensor for each of the labels."""
+        _check(preds, target)
+        if set(labels) != set(self.labels):
+            raise ValueError(f"labels: expected {sorted(self.labels)}, got {sorted(labels)}")
+        diff = preds.detach() - target.detach()
+        w = _weights(self.weights, diff).double()
+        self.ae.append((diff.abs().double() * w).sum(dim=1))
+        self.se.append((diff.square().double() * w).sum(dim=1))
+        for name, values in labels.items():
+            getattr(self, name).append(values.detach().long().reshape(-1))
+
+    def compute(self) -> dict[str, Tensor]:
+        """{ae, se, *labels}: (N,) per frame, in the order the frames came."""
+        return {name: dim_zero_cat(getattr(self, name)) for name in ("ae", "se", *self.labels)}

@@ -24,25 +24,20 @@ import numpy as np
 import torch
 
 from gazeattn.data.cil_hdf5 import CILIndex, file_towns, index_split
-from gazeattn.errors import DataError
-from gazeattn.metrics.control import CODEVILLA_WEIGHTS, TASKS, TaskWeightedMAE, TaskWeightedMSE
-from gazeattn.runs import ALL_TOWNS
-from gazeattn.vocab import COMMANDS
+from gazeattn.data.command_means import command_means
+from gazeattn.metrics.control import (
+    CODEVILLA_WEIGHTS,
+    TASKS,
+    GroupedControlErrors,
+    TaskWeightedMAE,
+    TaskWeightedMSE,
+    control_results,
+)
+from gazeattn.runs import ALL_TOWNS, TABLE2_COMMANDS
 
 BLIND_AGENTS = ("blind_mean", "blind_speed")
 
 SPEED = TASKS.index("speed")
-
-
-def command_means(index: CILIndex) -> np.ndarray:
-    """(5, 4) mean target of the valid rows of each command; the overall mean where a command has none."""
-    target, command = index.target[index.valid].astype(np.float64), index.command[index.valid]
-    if len(target) == 0:
-        raise DataError(index.root, "no valid training frames to average")
-    means = np.repeat(target.mean(axis=0, keepdims=True), len(COMMANDS), axis=0)
-    for c in np.unique(command):
-        means[c] = target[command == c].mean(axis=0)
-    return means.astype(np.float32)
 
 
 def predict(means: np.ndarray, command: np.ndarray, speed: np.ndarray | None = None) -> np.ndarray:
@@ -53,16 +48,17 @@ def predict(means: np.ndarray, command: np.ndarray, speed: np.ndarray | None = N
     return preds
 
 
-def score(preds: np.ndarray, target: np.ndarray, weights: Sequence[float] = CODEVILLA_WEIGHTS) -> dict[str, float]:
-    """{mse, mae, mse_<task>, mae_<task>} of (N, 4) predictions against (N, 4) targets, as AgentTask computes them."""
-    out: dict[str, float] = {}
+def score(preds: np.ndarray, target: np.ndarray, command: np.ndarray,
+          weights: Sequence[float] = CODEVILLA_WEIGHTS) -> dict[str, float]:
+    """{mse, mae, mse_<task>, mae_<task>, mse_<command>, mae_<command>} of (N, 4) predictions against (N, 4)
+    targets, the frames' (N,) commands, as AgentTask computes them (NaN for a command without frames)."""
     p, t = torch.from_numpy(np.ascontiguousarray(preds)), torch.from_numpy(np.ascontiguousarray(target))
-    for kind, cls in (("mse", TaskWeightedMSE), ("mae", TaskWeightedMAE)):
-        metric = cls(tuple(weights))
-        metric.update(p, t)
-        out[kind] = float(metric.compute())
-        out.update({f"{kind}_{task}": float(v) for task, v in metric.compute_per_task().items()})
-    return out
+    mse, mae = TaskWeightedMSE(tuple(weights)), TaskWeightedMAE(tuple(weights))
+    mse.update(p, t)
+    mae.update(p, t)
+    per_command = GroupedControlErrors(TABLE2_COMMANDS, tuple(weights))
+    per_command.update(p, t, torch.from_numpy(np.asarray(command, np.int64)))
+    return {**control_results(mse, mae), **per_command.totals()}
 
 
 def towns_in_order(sets: Sequence[tuple[str, int]], first_number: int = 0) -> dict[str, str]:
@@ -108,5 +104,5 @@ def blind_rows(
             if len(rows_of) == 0:
                 continue
             rows.append({"agent": agent, "seed": "", "step": 0, "town": town, "frames": len(rows_of),
-                         **score(preds[rows_of], test.target[rows_of], weights)})
+                         **score(preds[rows_of], test.target[rows_of], test.command[rows_of], weights)})
     return rows

@@ -1,4 +1,7 @@
-"""Table II: the agents' test errors, mean and std over seeds, from the rows `gazeattn test` writes per run."""
+"""Table II: the agents' test errors, mean and std over seeds, from the rows `gazeattn test` writes per run.
+
+Besides the paper's columns: the per-task MAE and the MAE of each command's test frames (follow, left, right,
+straight); rows of older runs without per-command columns give n/a there."""
 
 from __future__ import annotations
 
@@ -13,7 +16,7 @@ from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
 from gazeattn.metrics.control import TASKS
 from gazeattn.reports.blind import BLIND_AGENTS, blind_rows
-from gazeattn.runs import ALL_TOWNS, TABLE2_ROW, read_table2_rows
+from gazeattn.runs import ALL_TOWNS, TABLE2_COMMANDS, TABLE2_ROW, read_table2_rows
 from gazeattn.runs import TABLE2_METRICS as METRICS
 
 # the paper's row order, the capacity control, then the image-blind floor; others follow by name
@@ -42,7 +45,7 @@ def collect(runs: Sequence[Path]) -> list[dict[str, object]]:
 
 def summarise(rows: Sequence[Mapping[str, object]], town: str = ALL_TOWNS) -> list[dict[str, object]]:
     """Per agent: seeds, and mean and std (over seeds, ddof 1; 0 for one seed) of every metric, on the rows of
-    one town ("all": the whole test split)."""
+    one town ("all": the whole test split); a metric a row lacks (an older run's) counts as NaN."""
     rows = [r for r in rows if r.get("town", ALL_TOWNS) == town]
     agents = sorted({str(r["agent"]) for r in rows},
                     key=lambda a: (AGENT_ORDER.index(a) if a in AGENT_ORDER else len(AGENT_ORDER), a))
@@ -52,7 +55,7 @@ def summarise(rows: Sequence[Mapping[str, object]], town: str = ALL_TOWNS) -> li
         entry: dict[str, object] = {"agent": agent, "seeds": len(mine),
                                     "seed_list": " ".join(sorted(str(r["seed"]) for r in mine))}
         for field in METRICS:
-            values = np.array([float(r[field]) for r in mine], dtype=np.float64)
+            values = np.array([float(r.get(field, math.nan)) for r in mine], dtype=np.float64)
             entry[f"{field}_mean"] = float(values.mean())
             entry[f"{field}_std"] = float(values.std(ddof=1)) if len(values) > 1 else 0.0
         table.append(entry)
@@ -90,11 +93,12 @@ def markdown_towns(rows: Sequence[Mapping[str, object]]) -> str:
 
 
 def markdown(table: Sequence[Mapping[str, object]]) -> str:
-    """Table II as Markdown: MSE and MAE as mean ± std over seeds, the change against the raw agent, per-task MAE."""
+    """Table II as Markdown: MSE and MAE as mean ± std over seeds, the change against the raw agent, per-task MAE,
+    per-command MAE."""
     raw = next((e for e in table if e["agent"] == "raw"), None)
     blind = next((e for e in table if e["agent"] == BLIND_AGENTS[0]), None)
     head = ["Agent", "seeds", "Multi-Task MSE (↓)", "Multi-Task MAE (↓)", "MSE vs raw", "MAE vs raw",
-            *(["MAE / blind"] if blind else []), *(f"MAE {t}" for t in TASKS)]
+            *(["MAE / blind"] if blind else []), *(f"MAE {t}" for t in TASKS), *(f"MAE {c}" for c in TABLE2_COMMANDS)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for e in table:
         def pm(field: str, e=e) -> str:
@@ -108,7 +112,8 @@ def markdown(table: Sequence[Mapping[str, object]]) -> str:
             return "n/a" if math.isnan(change) else f"{change:+.1f}%"
 
         cells = [str(e["agent"]), str(e["seeds"]), pm("mse"), pm("mae"), rel("mse"), rel("mae"),
-                 *([f"{blind_fraction(e, blind):.2f}x"] if blind else []), *(pm(f"mae_{t}") for t in TASKS)]
+                 *([f"{blind_fraction(e, blind):.2f}x"] if blind else []), *(pm(f"mae_{t}") for t in TASKS),
+                 *(pm(f"mae_{c}") for c in TABLE2_COMMANDS)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

@@ -3,19 +3,40 @@
 Loss: the task-weighted MSE of the command's head (`gazeattn.metrics.control`), Adam (lr 2e-4 as the
 paper), an optional step decay. Validation and test log the task-weighted MSE and MAE and the per-task
 errors against the global step (tensorboard, and `val_curve.csv` in the run folder: the paper's Figure 7).
-`gazeattn test` writes the run's Table II row (`table2_row.csv` / `.md`) into the run it tests (gazeattn.runs).
+`gazeattn test` writes the run's Table II rows (`table2_row.csv` / `.md`: the whole test split, then each town,
+each with the errors of its frames per command) and each test frame's errors (`test_frames.npz`) into the run
+it tests (gazeattn.runs). The frames are in the test loader's order; under DDP rank r's j-th frame is put at
+j * world_size + r, the order of Lightning's DistributedSampler without shuffling, whose padding (the first
+frames again, where the split does not divide evenly) stays at the end, as the synced metrics count it too.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
+import numpy as np
 import torch
 from torch import Tensor, nn
 
 from gazeattn.data.driving_datamodule import DrivingDataModule
-from gazeattn.metrics.control import CODEVILLA_WEIGHTS, TaskWeightedMAE, TaskWeightedMSE, task_weighted_mse
-from gazeattn.runs import ALL_TOWNS, CURVE, write_curve_point, write_table2_row
+from gazeattn.metrics.control import (
+    CODEVILLA_WEIGHTS,
+    FrameErrors,
+    GroupedControlErrors,
+    TaskWeightedMAE,
+    TaskWeightedMSE,
+    control_results,
+    task_weighted_mse,
+)
+from gazeattn.runs import (
+    ALL_TOWNS,
+    CURVE,
+    TABLE2_COMMANDS,
+    write_curve_point,
+    write_table2_row,
+    write_test_frames,
+)
 from gazeattn.tasks.base import BaseTask
 
 
@@ -43,17 +64,20 @@ class AgentTask(BaseTask):
              for kind, cls in (("mse", TaskWeightedMSE), ("mae", TaskWeightedMAE))}
         )
         self.towns: list[str] = []  # the test split's towns, when its files say (the test adds a row per town)
-        self.town_metrics = nn.ModuleDict()
+        self.command_errors = GroupedControlErrors(TABLE2_COMMANDS, self.weights)
+        self.town_errors = GroupedControlErrors((), self.weights)
+        self.town_command_errors = GroupedControlErrors((), self.weights)
+        self.test_frames = FrameErrors(("position", "command", "town"), self.weights)
+        self.frames_seen = 0  # this process's test frames so far (their positions in the loader's order)
 
     def setup(self, stage: str) -> None:
         super().setup(stage)
         datamodule = self.trainer.datamodule if self._trainer is not None else None
         if stage == "test" and isinstance(datamodule, DrivingDataModule):
             self.towns = datamodule.town_names("test")
-            self.town_metrics = nn.ModuleDict(
-                {f"{t}_{kind}": cls(self.weights) for t in self.towns
-                 for kind, cls in (("mse", TaskWeightedMSE), ("mae", TaskWeightedMAE))}
-            )
+            self.town_errors = GroupedControlErrors(self.towns, self.weights)
+            self.town_command_errors = GroupedControlErrors(
+                [f"{t}/{c}" for t in self.towns for c in TABLE2_COMMANDS], self.weights)
 
     def forward(self, batch: dict[str, Tensor]) -> Tensor:
         """Controls (B, 4) of a driving batch, float32 (also under bf16 autocast)."""
@@ -72,27 +96,34 @@ class AgentTask(BaseTask):
     def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
         self._eval_step("val", batch)
 
+    def on_test_epoch_start(self) -> None:
+        self.frames_seen = 0
+
     def test_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
-        preds = self(batch)
+        preds, target, command = self(batch), batch["target"], batch["command"]
         for kind in ("mse", "mae"):
-            self.metrics[f"test_{kind}"].update(preds, batch["target"])
-        if self.towns and "town" in batch:
-            for k, town in enumerate(self.towns):
-                rows = batch["town"] == k
-                if rows.any():
-                    for kind in ("mse", "mae"):
-                        self.town_metrics[f"{town}_{kind}"].update(preds[rows], batch["target"][rows])
+            self.metrics[f"test_{kind}"].update(preds, target)
+        self.command_errors.update(preds, target, command)  # none (4) is in no group
+        town = batch["town"] if self.towns and "town" in batch else torch.full_like(command, -1)
+        if self.towns:
+            n = len(TABLE2_COMMANDS)  # group t * n + c: command c in town t
+            self.town_errors.update(preds, target, town)
+            self.town_command_errors.update(preds, target, torch.where(command < n, town * n + command, -1))
+        world = self.trainer.world_size if self._trainer is not None else 1
+        local = self.frames_seen + torch.arange(len(preds), device=preds.device)
+        self.frames_seen += len(preds)
+        self.test_frames.update(preds, target, position=local * world + self.global_rank, command=command, town=town)
 
     def _results(self, stage: str) -> dict[str, float]:
-        """{mse, mae, mse_<task>, mae_<task>} of the stage's metrics (synced over ranks), then reset; `stage`
-        "val", "test" or a test town."""
-        out: dict[str, float] = {}
-        for kind in ("mse", "mae"):
-            metric = self.metrics[f"{stage}_{kind}"] if stage in ("val", "test") else self.town_metrics[f"{stage}_{kind}"]
-            out[kind] = float(metric.compute())
-            out.update({f"{kind}_{task}": float(v) for task, v in metric.compute_per_task().items()})
-            metric.reset()
-        return out
+        """{mse, mae, mse_<task>, mae_<task>} of the stage's metrics, "val" or "test" (synced over ranks), then reset."""
+        return control_results(self.metrics[f"{stage}_mse"], self.metrics[f"{stage}_mae"])
+
+    def _test_frames(self) -> dict[str, np.ndarray]:
+        """The test frames' {ae, se, command, town} (N,), gathered over ranks, in the loader's order; then reset."""
+        frames = {k: v.cpu().numpy() for k, v in self.test_frames.compute().items()}
+        self.test_frames.reset()
+        order = np.argsort(frames.pop("position"), kind="stable")
+        return {k: v[order] for k, v in frames.items()}
 
     def on_validation_epoch_end(self) -> None:
         results = self._results("val")
@@ -102,16 +133,22 @@ class AgentTask(BaseTask):
             self.write_run_file(lambda run: write_curve_point(run / CURVE, self.global_step, results))
 
     def on_test_epoch_end(self) -> None:
-        results = self._results("test")
+        results = {**self._results("test"), **self.command_errors.totals()}
         self.log_dict({f"test/{k}": v for k, v in results.items()})
         step = self.trained_steps if self.trained_steps is not None else self.global_step
         head = {"agent": self.hparams.agent, "seed": self.seed, "step": step}
         rows = [{**head, "town": ALL_TOWNS, **results}]
         for town in self.towns:  # the paper's test set mixes both towns; apart, the new one says if agents generalise
-            per_town = self._results(town)
+            per_town = {**self.town_errors.results(town), **self.town_command_errors.totals(f"{town}/")}
             self.log_dict({f"test_{town}/{k}": v for k, v in per_town.items()})
             rows.append({**head, "town": town, **per_town})
-        self.write_run_file(lambda run: write_table2_row(run, rows))
+        frames = self._test_frames()
+
+        def write(run: Path) -> None:
+            write_table2_row(run, rows)
+            write_test_frames(run, frames, self.towns)
+
+        self.write_run_file(write)
 
     def lr_scheduler(self, optimizer: torch.optim.Optimizer) -> dict | None:
         """Halve (lr_gamma) the learning rate every lr_step steps, when lr_step is set."""
