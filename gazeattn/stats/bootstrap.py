@@ -1,0 +1,193 @@
+"""Bootstrap confidence intervals of a group's mean and of the difference of two groups' means.
+
+Per-seed scalars take the one-level bootstrap of `scipy.stats.bootstrap` (seeds resampled with replacement,
+the two groups independently: agents sharing a seed share nothing else, so groups are never paired).
+Per-seed items (frames, episodes) take the two-level bootstrap, which scipy has no mode for: seeds are
+resampled with replacement, then each drawn seed's items with replacement, and the statistic is the mean
+over drawn seeds of their resampled item means. A seed with at most `exact_items` items is resampled
+exactly (chunked index draws); above that its resampled mean is drawn from its normal limit
+N(mean, var / N), whose two moments are exactly those of the bootstrap mean (from the precomputed sum and
+sum of squares), so 5 seeds x 150,000 frames x 2,000 resamples takes milliseconds, not 1.5e9 draws.
+Items are treated as independent within a seed: consecutive frames are not, so the within-seed part of
+a two-level interval is a lower bound; the seed level usually dominates.
+
+The default method is "percentile" (the only one of the two-level bootstrap, and the safer one at 3-10
+seeds, where BCa's jackknife acceleration is itself noisy); "BCa" and "basic" pass through to scipy for
+per-seed scalars. Any bootstrap is narrow at few seeds: at 5 seeds per group of normal values the
+percentile interval of a difference is about 0.74 times Welch's t interval and covers about 87%, not 95%
+(300 simulated pairs), so a verdict at that size leans towards deciding.
+
+The relative difference (mean_a - mean_b) / mean_b is defined when b's values are non-negative, each of
+b's seeds has a positive mean (as errors do) and no resample of b has mean 0; otherwise its fields are
+NaN. Results are reproducible: `seed` fixes the Generator (both groups draw from it, a first).
+"""
+
+from __future__ import annotations
+
+import inspect
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from gazeattn.errors import GazeattnError
+from gazeattn.stats.samples import Runs, is_hierarchical, seed_items, seed_scalars
+
+__all__ = ["Estimate", "DifferenceInterval", "mean_interval", "difference_interval", "two_level_means"]
+
+METHODS = ("percentile", "BCa", "basic")
+EXACT_ITEMS = 2_000
+_CHUNK = 4_000_000  # items drawn per chunk of exact resampling (32 MB of int64 indices)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A point estimate and its confidence interval [low, high]."""
+
+    value: float
+    low: float
+    high: float
+
+
+@dataclass(frozen=True)
+class DifferenceInterval:
+    """Difference of means a - b, absolute and relative to mean_b, with intervals; n_a, n_b seeds."""
+
+    mean_a: float
+    mean_b: float
+    diff: float
+    rel_diff: float
+    low: float
+    high: float
+    rel_low: float
+    rel_high: float
+    n_a: int
+    n_b: int
+
+
+def check_options(confidence: float, n_resamples: int, method: str, hierarchical: bool) -> None:
+    """GazeattnError unless confidence, n_resamples and method are usable (percentile for two levels)."""
+    if not 0.0 < confidence < 1.0:
+        raise GazeattnError(f"confidence must lie in (0, 1), got {confidence}")
+    if n_resamples < 1:
+        raise GazeattnError(f"n_resamples must be positive, got {n_resamples}")
+    if method not in METHODS:
+        raise GazeattnError(f"method must be one of {METHODS}, got {method!r}")
+    if hierarchical and method != "percentile":
+        raise GazeattnError(f"method={method!r} needs per-seed scalars; the two-level bootstrap is percentile only")
+
+
+def _scipy_interval(
+    samples: tuple[np.ndarray, ...], statistic: Callable, confidence: float, n_resamples: int, method: str, seed: int
+) -> tuple[float, float]:
+    """scipy.stats.bootstrap's interval of `statistic` over independent `samples`, seeded by `seed`."""
+    import scipy.stats  # here, not at the top: it takes a second to import, and only intervals need it
+
+    # scipy 1.15 renamed random_state to rng (SPEC 7); both take a Generator
+    keyword = "rng" if "rng" in inspect.signature(scipy.stats.bootstrap).parameters else "random_state"
+    with warnings.catch_warnings():  # BCa on degenerate values warns, then gives NaN: raised below
+        warnings.simplefilter("ignore")
+        result = scipy.stats.bootstrap(
+            samples, statistic, n_resamples=n_resamples, vectorized=True, paired=False,
+            confidence_level=confidence, method=method, **{keyword: np.random.default_rng(seed)},
+        )
+    low, high = float(result.confidence_interval.low), float(result.confidence_interval.high)
+    if np.isnan(low) or np.isnan(high):
+        raise GazeattnError(f"the {method} interval is undefined on these values (all equal?); use 'percentile'")
+    return low, high
+
+
+def _item_means(items: np.ndarray, draws: int, rng: np.random.Generator, exact_items: int) -> np.ndarray:
+    """(draws,) means of `items` resampled with replacement: exact up to exact_items, else the normal limit."""
+    n = items.size
+    if n > exact_items:
+        return rng.normal(items.mean(), items.std() / np.sqrt(n), size=draws)
+    means = np.empty(draws)
+    rows = max(1, _CHUNK // n)
+    for start in range(0, draws, rows):
+        stop = min(start + rows, draws)
+        means[start:stop] = items[rng.integers(0, n, size=(stop - start, n))].mean(axis=1)
+    return means
+
+
+def two_level_means(
+    seeds: list[np.ndarray], n_resamples: int, rng: np.random.Generator, exact_items: int = EXACT_ITEMS
+) -> np.ndarray:
+    """(n_resamples,) group means of the two-level bootstrap: seeds with replacement, then items within each."""
+    picks = rng.integers(0, len(seeds), size=(n_resamples, len(seeds)))
+    means = np.empty(picks.shape)
+    for index, items in enumerate(seeds):
+        drawn = picks == index
+        means[drawn] = _item_means(items, int(drawn.sum()), rng, exact_items)
+    return means.mean(axis=1)
+
+
+def percentile_interval(resampled: np.ndarray, confidence: float) -> tuple[float, float]:
+    """The central `confidence` interval of bootstrap replicates (percentile method, as scipy's)."""
+    alpha = 1.0 - confidence
+    low, high = np.quantile(resampled, [alpha / 2, 1 - alpha / 2])
+    return float(low), float(high)
+
+
+def _mean(x: np.ndarray, axis: int = -1) -> np.ndarray:
+    return np.mean(x, axis=axis)
+
+
+def _diff(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:
+    return np.mean(x, axis=axis) - np.mean(y, axis=axis)
+
+
+def _rel(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:
+    return _diff(x, y, axis) / np.mean(y, axis=axis)
+
+
+def mean_interval(
+    values: Runs, *, confidence: float = 0.95, n_resamples: int = 10_000, method: str = "percentile",
+    seed: int = 0, exact_items: int = EXACT_ITEMS,
+) -> Estimate:
+    """Mean of one group over seeds with its bootstrap interval (one-level, or two-level for per-seed items)."""
+    hierarchical = is_hierarchical(values, "values")
+    check_options(confidence, n_resamples, method, hierarchical)
+    if hierarchical:
+        seeds = seed_items(values, "values")
+        resampled = two_level_means(seeds, n_resamples, np.random.default_rng(seed), exact_items)
+        return Estimate(float(np.mean([s.mean() for s in seeds])), *percentile_interval(resampled, confidence))
+    scalars = seed_scalars(values, "values")
+    return Estimate(float(scalars.mean()), *_scipy_interval((scalars,), _mean, confidence, n_resamples, method, seed))
+
+
+def difference_interval(
+    a: Runs, b: Runs, *, confidence: float = 0.95, n_resamples: int = 10_000, method: str = "percentile",
+    seed: int = 0, exact_items: int = EXACT_ITEMS,
+) -> DifferenceInterval:
+    """Interval of mean(a) - mean(b) and of its ratio to mean(b), over independent groups of seeds."""
+    hierarchical = is_hierarchical(a, "a")
+    if is_hierarchical(b, "b") != hierarchical:
+        raise GazeattnError("a and b must both be per-seed scalars or both per-seed arrays of items")
+    check_options(confidence, n_resamples, method, hierarchical)
+    if hierarchical:
+        seeds_a, seeds_b = seed_items(a, "a"), seed_items(b, "b")
+        rng = np.random.default_rng(seed)
+        boot_a = two_level_means(seeds_a, n_resamples, rng, exact_items)
+        boot_b = two_level_means(seeds_b, n_resamples, rng, exact_items)
+        positive = all((s >= 0).all() and s.mean() > 0 for s in seeds_b) and bool((boot_b > 0).all())
+        mean_a, mean_b = np.mean([s.mean() for s in seeds_a]), np.mean([s.mean() for s in seeds_b])
+        low, high = percentile_interval(boot_a - boot_b, confidence)
+        rel_low, rel_high = percentile_interval((boot_a - boot_b) / boot_b, confidence) if positive else (np.nan, np.nan)
+        n_a, n_b = len(seeds_a), len(seeds_b)
+    else:
+        x, y = seed_scalars(a, "a"), seed_scalars(b, "b")
+        positive = bool((y > 0).all())
+        mean_a, mean_b = x.mean(), y.mean()
+        # the same seed gives the same resamples, so both intervals come from one set of resamples
+        low, high = _scipy_interval((x, y), _diff, confidence, n_resamples, method, seed)
+        rel_low, rel_high = (
+            _scipy_interval((x, y), _rel, confidence, n_resamples, method, seed) if positive else (np.nan, np.nan)
+        )
+        n_a, n_b = x.size, y.size
+    rel_diff = (mean_a - mean_b) / mean_b if positive else np.nan
+    return DifferenceInterval(
+        float(mean_a), float(mean_b), float(mean_a - mean_b), float(rel_diff),
+        low, high, float(rel_low), float(rel_high), n_a, n_b,
+    )

@@ -1,0 +1,110 @@
+"""Verdicts on the report's claims from a confidence interval of the difference a - b.
+
+A claim compares group a with group b ("dual's error is below raw's": a = dual, b = raw). Its verdict is
+exactly "supported", "contradicted" or "undecided at this size", read off the interval [low, high] of
+a - b. Claims with a margin read the relative interval of (a - b) / b against the relative `margin`
+m (default 0.10, i.e. 10%); the sign claims read either interval (they agree in sign, b being positive).
+"Gain" means a is better than b: lower (the default, errors) or higher with `higher_is_better=True`.
+
+| claim     | says                                   | supported          | contradicted       |
+|-----------|----------------------------------------|--------------------|--------------------|
+| "below"   | a is below b                           | high < 0           | low > 0            |
+| "above"   | a is above b                           | low > 0            | high < 0           |
+| "close"   | a is within m of b                     | -m < low, high < m | high < -m or low > m |
+| "no_gain" | a gains no more than m on b (lower)    | low > -m           | high < -m          |
+| "no_gain" | the same, `higher_is_better=True`      | high < m           | low > m            |
+
+Anything else is "undecided at this size", including an interval that touches a boundary (the
+inequalities are strict). "no_gain" is a non-superiority claim: a significant gain smaller than m still
+supports it. `seeds_to_decide` says how many seeds would decide an undecided claim if the estimate held,
+the interval's half-width shrinking as 1 / sqrt(seeds per group).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from gazeattn.errors import GazeattnError
+
+__all__ = ["Claim", "CLAIMS", "MARGIN_CLAIMS", "VERDICTS", "verdict", "seeds_needed", "seeds_to_decide"]
+
+Claim = Literal["below", "above", "close", "no_gain"]
+CLAIMS: tuple[str, ...] = ("below", "above", "close", "no_gain")
+MARGIN_CLAIMS: tuple[str, ...] = ("close", "no_gain")
+SUPPORTED, CONTRADICTED, UNDECIDED = "supported", "contradicted", "undecided at this size"
+VERDICTS = (SUPPORTED, CONTRADICTED, UNDECIDED)
+
+
+def _bounds(interval: tuple[float, float]) -> tuple[float, float]:
+    low, high = (float(v) for v in interval)
+    if math.isnan(low) or math.isnan(high):
+        raise GazeattnError(f"interval {interval} has NaN: no verdict (is the relative difference defined?)")
+    if low > high:
+        raise GazeattnError(f"interval {interval} has low > high")
+    return low, high
+
+
+def verdict(
+    interval: tuple[float, float], claim: Claim, *, margin: float = 0.10, higher_is_better: bool = False
+) -> str:
+    """The verdict on `claim` from the interval of a - b: supported, contradicted or undecided at this size."""
+    low, high = _bounds(interval)
+    if claim not in CLAIMS:
+        raise GazeattnError(f"claim must be one of {CLAIMS}, got {claim!r}")
+    if claim in MARGIN_CLAIMS and not margin > 0:
+        raise GazeattnError(f"margin must be positive, got {margin}")
+    if claim == "below":
+        supported, contradicted = high < 0, low > 0
+    elif claim == "above":
+        supported, contradicted = low > 0, high < 0
+    elif claim == "close":
+        supported, contradicted = -margin < low and high < margin, high < -margin or low > margin
+    elif higher_is_better:
+        supported, contradicted = high < margin, low > margin
+    else:
+        supported, contradicted = low > -margin, high < -margin
+    return SUPPORTED if supported else CONTRADICTED if contradicted else UNDECIDED
+
+
+def _distance(estimate: float, claim: Claim, margin: float, higher_is_better: bool) -> float:
+    """How far the estimate lies from the boundary that decides the claim."""
+    if claim in ("below", "above"):
+        return abs(estimate)
+    if claim == "close":
+        return abs(abs(estimate) - margin)
+    return abs(estimate - margin) if higher_is_better else abs(estimate + margin)
+
+
+def seeds_needed(
+    estimate: float, interval: tuple[float, float], n_seeds: int, claim: Claim, *, margin: float = 0.10,
+    higher_is_better: bool = False,
+) -> int | None:
+    """Seeds per group whose half-width (~1/sqrt(seeds)) would decide the claim; n_seeds if decided, None never."""
+    low, high = _bounds(interval)
+    if verdict((low, high), claim, margin=margin, higher_is_better=higher_is_better) != UNDECIDED:
+        return n_seeds
+    distance = _distance(float(estimate), claim, margin, higher_is_better)
+    if distance == 0:
+        return None
+    ratio = (high - low) / 2 / distance
+    return max(n_seeds + 1, math.ceil(n_seeds * ratio**2 - 1e-9))
+
+
+def seeds_to_decide(
+    estimate: float, interval: tuple[float, float], n_seeds: int, claim: Claim, *, margin: float = 0.10,
+    higher_is_better: bool = False,
+) -> str:
+    """One sentence on what would decide the claim: the seeds per group, if the estimate held."""
+    options = {"margin": margin, "higher_is_better": higher_is_better}
+    now = verdict(interval, claim, **options)
+    if now != UNDECIDED:
+        return f"{now} at {n_seeds} seeds per group"
+    needed = seeds_needed(estimate, interval, n_seeds, claim, **options)
+    if needed is None:
+        return "the estimate sits on the claim's boundary: more seeds narrow the interval but need not decide it"
+    leaning = verdict((estimate, estimate), claim, **options)
+    return (
+        f"about {needed} seeds per group (now {n_seeds}) would make it {leaning}, "
+        "if the estimate holds and the interval narrows as 1/sqrt(seeds)"
+    )

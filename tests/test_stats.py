@@ -1,0 +1,254 @@
+"""gazeattn.stats on rows whose answers are known by hand: intervals, PoI, verdicts, learning speed."""
+
+import math
+import time
+from dataclasses import astuple
+
+import numpy as np
+import pytest
+import scipy.stats
+
+from gazeattn.errors import GazeattnError
+from gazeattn.stats import (
+    Comparison,
+    Estimate,
+    area_interval,
+    area_under_curve,
+    compare,
+    difference_interval,
+    improvement_interval,
+    mean_interval,
+    probability_of_improvement,
+    seeds_needed,
+    seeds_to_decide,
+    steps_to_threshold,
+    threshold_interval,
+    verdict,
+)
+
+DUAL = [0.050, 0.051, 0.049, 0.050, 0.052]  # mean 0.0504, range [0.049, 0.052]
+RAW = [0.070, 0.071, 0.069, 0.072, 0.070]  # mean 0.0704, range [0.069, 0.072]
+
+
+def test_clear_win_is_supported_with_poi_one():
+    d = difference_interval(DUAL, RAW)
+    assert (d.mean_a, d.mean_b) == (pytest.approx(0.0504), pytest.approx(0.0704))
+    assert d.diff == pytest.approx(-0.02)
+    assert d.rel_diff == pytest.approx(-0.02 / 0.0704)
+    # any resample's difference lies within [0.049 - 0.072, 0.052 - 0.069]
+    assert -0.023 <= d.low < d.diff < d.high <= -0.017
+    assert verdict((d.low, d.high), "below") == "supported"
+    assert probability_of_improvement(DUAL, RAW) == 1.0
+    assert improvement_interval(DUAL, RAW) == Estimate(1.0, 1.0, 1.0)
+
+
+def test_clear_loss_is_contradicted_with_poi_zero():
+    d = difference_interval(RAW, DUAL)
+    assert 0.017 <= d.low < d.diff < d.high <= 0.023
+    assert verdict((d.low, d.high), "below") == "contradicted"
+    assert probability_of_improvement(RAW, DUAL) == 0.0
+    assert probability_of_improvement(RAW, DUAL, higher_is_better=True) == 1.0
+
+
+def test_tie_is_undecided_with_poi_half():
+    d = difference_interval(DUAL, DUAL[::-1])
+    assert d.diff == pytest.approx(0.0, abs=1e-15)
+    assert d.low < 0 < d.high
+    assert verdict((d.low, d.high), "below") == "undecided at this size"
+    # identical runs: wins and losses pair off, the 5 ties of 25 pairs count 1/2
+    assert probability_of_improvement(DUAL, DUAL[::-1]) == 0.5
+    poi = improvement_interval(DUAL, DUAL)
+    assert poi.value == 0.5 and poi.low < 0.5 < poi.high
+    # every resampled ratio lies within [0.049 / 0.052 - 1, 0.052 / 0.049 - 1] = [-5.8%, +6.1%], inside 10%
+    assert verdict((d.rel_low, d.rel_high), "close") == "supported"
+
+
+def test_mann_whitney_counted_by_hand():
+    # pairs (1,2) (1,4) (2,4) (3,4): a lower; (2,2) tie; (3,2): b lower -> (4 + 1/2) / 6
+    assert probability_of_improvement([1, 2, 3], [2, 4]) == 0.75
+    assert probability_of_improvement([1, 2, 3], [2, 4], higher_is_better=True) == 0.25
+    # rliable's value: scipy's U of a over b (a > b counts, ties 1/2) over n m
+    assert scipy.stats.mannwhitneyu([1, 2, 3], [2, 4]).statistic / 6 == 0.25
+
+
+def test_poi_averages_over_tasks():
+    a = np.array([[1, 5], [2, 5], [3, 5]])  # (runs, tasks)
+    b = np.array([[2, 1], [4, 9]])
+    # task 0: 0.75 as above; task 1: 5 < 9 three times of 6 pairs -> 0.5
+    assert probability_of_improvement(a, b) == 0.625
+    # a wins task 0 and loses task 1 in every resample of runs within tasks: 0.5 with no spread
+    a, b = [[0.05, 0.09], [0.051, 0.091]], [[0.07, 0.07], [0.071, 0.071]]
+    assert improvement_interval(a, b) == Estimate(0.5, 0.5, 0.5)
+
+
+def test_two_level_with_constant_items_equals_one_level():
+    one = difference_interval(DUAL, RAW)
+    two = difference_interval([[v] * 40 for v in DUAL], [[v] * 3000 for v in RAW], seed=3)
+    assert (two.mean_a, two.mean_b, two.diff) == pytest.approx((one.mean_a, one.mean_b, one.diff))
+    assert (two.low, two.high) == pytest.approx((one.low, one.high), abs=2e-4)
+    assert (two.rel_low, two.rel_high) == pytest.approx((one.rel_low, one.rel_high), abs=3e-3)
+    mean = mean_interval([[v] * 40 for v in DUAL])
+    assert astuple(mean) == pytest.approx(astuple(mean_interval(DUAL)), abs=2e-4)
+
+
+@pytest.mark.parametrize("exact_items", [2_000, 10])  # exact resampling, then the normal limit
+def test_within_seed_noise_widens_the_interval(exact_items):
+    noise = np.tile([-0.01, 0.01], 20)  # 40 items per seed, mean 0, population sd 0.01
+    a, b = [0.05 + noise] * 5, [0.07 + noise] * 5
+    flat = difference_interval([0.05] * 5, [0.07] * 5)  # the same seed means, no items: no width
+    assert flat.low == flat.high == pytest.approx(-0.02)
+    d = difference_interval(a, b, exact_items=exact_items)
+    # all seeds alike: each group's mean is a mean of 5 x 40 resampled items, sd 0.01 / sqrt(200)
+    expected = 2 * 1.96 * math.sqrt(2) * 0.01 / math.sqrt(200)
+    assert d.high - d.low == pytest.approx(expected, rel=0.1)
+    assert d.low < -0.02 < d.high
+
+
+def test_two_level_paths_agree_and_are_fast():
+    rng = np.random.default_rng(0)
+    a = [rng.normal(1.0, 1.0, 400) for _ in range(5)]
+    b = [rng.normal(1.2, 1.0, 400) for _ in range(5)]
+    exact = difference_interval(a, b, n_resamples=2_000, exact_items=400)
+    normal = difference_interval(a, b, n_resamples=2_000, exact_items=399)
+    assert normal.high - normal.low == pytest.approx(exact.high - exact.low, rel=0.1)
+    big_a = [rng.normal(0.05, 0.03, 150_000) for _ in range(5)]
+    big_b = [rng.normal(0.06, 0.03, 150_000) for _ in range(5)]
+    start = time.perf_counter()
+    difference_interval(big_a, big_b, n_resamples=2_000)
+    assert time.perf_counter() - start < 2.0
+
+
+def test_results_are_reproducible():
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(0.05, 0.01, 5), rng.normal(0.06, 0.01, 5)
+    items_a, items_b = [rng.random(50) for _ in range(4)], [rng.random(50) for _ in range(4)]
+    assert difference_interval(a, b, seed=7) == difference_interval(a, b, seed=7)
+    assert difference_interval(a, b, seed=7).low != difference_interval(a, b, seed=8).low
+    assert difference_interval(items_a, items_b, seed=7) == difference_interval(items_a, items_b, seed=7)
+    assert difference_interval(items_a, items_b, seed=7).low != difference_interval(items_a, items_b, seed=8).low
+    assert improvement_interval(a, b, seed=7) == improvement_interval(a, b, seed=7)
+
+
+def test_bca_passes_through_for_seed_scalars_only():
+    d = difference_interval(DUAL, RAW, method="BCa")
+    assert -0.023 <= d.low < d.high <= -0.017
+    with pytest.raises(GazeattnError, match="two-level bootstrap is percentile only"):
+        difference_interval([[0.05, 0.06]] * 3, [[0.07, 0.08]] * 3, method="BCa")
+    with pytest.raises(GazeattnError, match="undefined on these values"):
+        difference_interval([0.05] * 5, [0.07] * 5, method="BCa")
+
+
+def test_relative_difference_undefined_when_b_has_a_zero_seed():
+    d = difference_interval([0.05, 0.04], [0.06, 0.0])
+    assert d.diff == pytest.approx(0.015)
+    assert math.isnan(d.rel_diff) and math.isnan(d.rel_low)
+    with pytest.raises(GazeattnError, match="has NaN"):
+        verdict((d.rel_low, d.rel_high), "close")
+    # b's seeds have mean 0.03, but 1 resample in 4 of each seed draws only its 0.0
+    items = difference_interval([[0.05, 0.05]] * 3, [[0.06, 0.0]] * 3)
+    assert items.diff == pytest.approx(0.02) and math.isnan(items.rel_low)
+
+
+@pytest.mark.parametrize(
+    ("interval", "claim", "options", "expected"),
+    [
+        ((-0.3, -0.1), "below", {}, "supported"),
+        ((0.1, 0.3), "below", {}, "contradicted"),
+        ((-0.1, 0.0), "below", {}, "undecided at this size"),  # touching 0 decides nothing
+        ((0.1, 0.3), "above", {}, "supported"),
+        ((-0.3, -0.1), "above", {}, "contradicted"),
+        ((-0.05, 0.08), "close", {}, "supported"),
+        ((0.12, 0.3), "close", {}, "contradicted"),
+        ((-0.2, 0.2), "close", {}, "undecided at this size"),
+        ((-0.15, -0.05), "close", {"margin": 0.2}, "supported"),
+        ((-0.08, 0.3), "no_gain", {}, "supported"),  # gains at most 8% < 10%
+        ((-0.3, -0.12), "no_gain", {}, "contradicted"),  # gains at least 12%
+        ((-0.15, -0.02), "no_gain", {}, "undecided at this size"),
+        ((-0.3, 0.08), "no_gain", {"higher_is_better": True}, "supported"),
+        ((0.12, 0.3), "no_gain", {"higher_is_better": True}, "contradicted"),
+    ],
+)
+def test_verdict_rules(interval, claim, options, expected):
+    assert verdict(interval, claim, **options) == expected
+
+
+def test_seeds_needed_scales_with_the_half_width():
+    # half-width 0.02 at 5 seeds, estimate 0.01 from 0: (0.02 / 0.01)^2 x 5 = 20
+    assert seeds_needed(-0.01, (-0.03, 0.01), 5, "below") == 20
+    # close: estimate 0.05 is 0.05 inside the 10% band, half-width 0.06: (0.06 / 0.05)^2 x 5 = 7.2 -> 8
+    assert seeds_needed(0.05, (-0.01, 0.11), 5, "close") == 8
+    assert seeds_needed(-0.2, (-0.3, -0.1), 5, "below") == 5
+    assert seeds_needed(0.0, (-0.1, 0.1), 5, "below") is None
+    sentence = seeds_to_decide(-0.01, (-0.03, 0.01), 5, "below")
+    assert sentence.startswith("about 20 seeds per group (now 5) would make it supported")
+    assert seeds_to_decide(-0.2, (-0.3, -0.1), 5, "below") == "supported at 5 seeds per group"
+
+
+def test_steps_to_threshold_interpolates():
+    steps, values = [0, 100, 200], [1.0, 0.6, 0.2]
+    assert steps_to_threshold(steps, values, 0.4) == 150.0  # halfway from 0.6 to 0.2
+    assert steps_to_threshold(steps, values, 0.6) == 100.0
+    assert steps_to_threshold(steps, values, 1.5) == 0.0
+    assert steps_to_threshold(steps, values, 0.1) == math.inf
+    assert steps_to_threshold([0, 10], [0.0, 1.0], 0.25, higher_is_better=True) == 2.5
+
+
+def test_area_under_curve_is_the_mean_value():
+    # (100 x 0.8 + 100 x 0.4) / 200
+    assert area_under_curve([0, 100, 200], [1.0, 0.6, 0.2]) == pytest.approx(0.6)
+    # (100 x 0.75 + 300 x 0.5) / 400
+    assert area_under_curve([0, 100, 400], [1.0, 0.5, 0.5]) == pytest.approx(0.5625)
+
+
+def test_curve_intervals_over_seeds():
+    curves = [([0, 100, 200], [1.0, 0.6, 0.2]), ([0, 100, 400], [1.0, 0.5, 0.5])]
+    area = area_interval(curves)
+    assert area.value == pytest.approx((0.6 + 0.5625) / 2)
+    assert 0.5625 <= area.low < area.value < area.high <= 0.6
+    reach = threshold_interval(curves, 0.5)  # seeds reach 0.5 at 125 and at 100
+    assert reach.value == 112.5 and 100.0 <= reach.low < reach.high <= 125.0
+    # one seed of three never reaches: all-100 resamples, (1/3)^3 = 3.7% of them, hold the 2.5% bound
+    never = threshold_interval([([0, 100], [1.0, 0.4]), ([0, 200], [1.0, 0.4]), ([0, 100], [1.0, 0.9])], 0.4)
+    assert never == Estimate(math.inf, 100.0, math.inf)
+    # one of four: all-finite resamples are (1/4)^4 = 0.4% < 2.5%, so even the lower bound is inf
+    rarely = threshold_interval([([0, 100], [1.0, 0.4])] + [([0, 100], [1.0, 0.9])] * 3, 0.4)
+    assert rarely == Estimate(math.inf, math.inf, math.inf)
+
+
+def test_comparison_cell_and_compare():
+    row = Comparison("dual vs raw", 0.0473, 0.05, -0.0027, -0.054, -0.006, 0.0007, -0.121, 0.013, 0.8, "x")
+    assert row.cell() == "-5.4% [-12.1%, +1.3%]"
+    assert row.cell(relative=False) == "-0.0027 [-0.006, +0.0007]"
+    win = compare("dual vs raw", DUAL, RAW)
+    assert (win.name, win.verdict, win.prob_improvement) == ("dual vs raw", "supported", 1.0)
+    assert win.cell().startswith("-28.4% [")
+    hard = compare("hard vs raw", [[v] * 10 for v in DUAL], [[v] * 10 for v in DUAL[::-1]], claim="close")
+    assert (hard.verdict, hard.prob_improvement) == ("supported", 0.5)
+    # +0.01 is about +20% of 0.05: every resampled ratio is at least 0.059 / 0.052 - 1 = +13.5%, outside 10%
+    far = compare("soft vs raw", [v + 0.01 for v in DUAL], DUAL, claim="close")
+    assert (far.verdict, far.prob_improvement) == ("contradicted", 0.0)
+
+
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        (lambda: difference_interval([], RAW), "a is empty"),
+        (lambda: difference_interval(DUAL, [0.07, float("nan")]), "b has NaN or inf"),
+        (lambda: difference_interval([0.05], RAW), "a has 1 seed"),
+        (lambda: difference_interval([[0.05, 0.06], 0.05], RAW), "a mixes scalars and arrays"),
+        (lambda: difference_interval([[0.05]] * 2, RAW), "both be per-seed scalars or both"),
+        (lambda: difference_interval([[0.05], []], [[0.07], [0.08]]), r"a\[1\] must be a non-empty"),
+        (lambda: difference_interval(DUAL, RAW, confidence=1.5), "confidence must lie in"),
+        (lambda: probability_of_improvement(np.ones((3, 2)), np.ones((3, 1))), "a has 2 task"),
+        (lambda: steps_to_threshold([0, 100], [1.0], 0.5), "must be 1-D arrays of one length"),
+        (lambda: steps_to_threshold([0, 0], [1.0, 0.5], 0.5), "strictly increasing"),
+        (lambda: area_under_curve([0], [1.0]), "at least 2 validation point"),
+        (lambda: area_interval([([0, 1], [1.0, 0.5])]), "1 curve"),
+        (lambda: verdict((0.1, -0.1), "below"), "low > high"),
+        (lambda: verdict((-0.1, 0.1), "better"), "claim must be one of"),
+    ],
+)
+def test_bad_input_raises_one_line(call, message):
+    with pytest.raises(ValueError, match=message) as caught:
+        call()
+    assert "\n" not in str(caught.value)
