@@ -27,8 +27,6 @@ import os
 import re
 import shlex
 import shutil
-import subprocess
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,7 +34,9 @@ from typing import Any
 
 from gazeattn.errors import GazeattnError
 from gazeattn.io import TEMPORARY, atomic_path
+from gazeattn.job_process import run_job, start_server
 from gazeattn.launcher import Launcher, submit_and_wait
+from gazeattn.pipeline_lock import hold_roots
 from gazeattn.runs import DONE, LAST_CHECKPOINT, checkpoint_of
 from gazeattn.workers import available_cores, core_sets, job_env
 
@@ -112,7 +112,8 @@ class Pipeline:
 
     def call(self, argv: list[str], job: Job | None = None) -> None:
         """Run one `gazeattn` command line: in this process, as a process of its own on the job's cores (a job
-        of a parallel run, its output in the job's log file), or as a cluster job (gazeattn.launcher)."""
+        of a parallel run, forked from the fork server that imported torch and Lightning once, its output in the
+        job's log file: gazeattn.job_process), or as a cluster job (gazeattn.launcher)."""
         if job is not None and self.launcher != "local":
             code = submit_and_wait(argv, job.log.parent / "submitit", job.label,
                                    {**self.resources, **job.stage.resources}, self.launcher, self.threads)
@@ -126,17 +127,9 @@ class Pipeline:
             job.log.parent.mkdir(parents=True, exist_ok=True)
             with open(job.log, "a") as log:
                 log.write(f"$ gazeattn {shlex.join(argv)}\n")
-                log.flush()
-                proc = subprocess.Popen([sys.executable, "-m", "gazeattn", *argv], stdout=log,
-                                        stderr=subprocess.STDOUT, env=job_env(job.cpus, os.getpid(), self.threads))
-                try:
-                    _, status, usage = os.wait4(proc.pid, 0)  # the job's own CPU time and its waited-for children's
-                except BaseException:
-                    proc.kill()
-                    raise
-                proc.returncode = code = os.waitstatus_to_exitcode(status)
-                if job.cpu is not None:
-                    job.cpu += usage.ru_utime + usage.ru_stime
+            code, cpu = run_job(argv, job.log, job_env(job.cpus, os.getpid(), self.threads))
+            if job.cpu is not None:
+                job.cpu += cpu
         if code:
             where = f" (log: {job.log})" if job is not None and job.cpus is not None else ""
             raise GazeattnError(f"stage command failed (exit {code}): gazeattn {shlex.join(argv)}{where}")
@@ -341,7 +334,8 @@ def demo(
     launcher: Launcher = "local",
     resources: dict[str, Any] | None = None,
 ) -> None:
-    """Run the pipeline's stages (all, or those named in `only`), skipping complete runs.
+    """Run the pipeline's stages (all, or those named in `only`), skipping complete runs; refused while another
+    pipeline runs on one of its roots (gazeattn.pipeline_lock).
 
     Args:
         stages: the stages, in order (see gazeattn.pipeline).
@@ -382,15 +376,18 @@ def demo(
             raise GazeattnError(f"stage {stage.name!r}: after names no earlier stage: {', '.join(unknown)}")
     if launcher not in ("local", "slurm", "submitit_local"):
         raise GazeattnError(f"launcher: expected local, slurm or submitit_local, got {launcher!r}")
-    pipeline = Pipeline(Path(logs), {"logs": logs, "report": report, "data": data}, overrides=overrides,
-                        launcher=launcher, resources=resources, threads=threads)
-    start = time.perf_counter()
-    removed = sweep_temporaries([Path(logs), Path(report), Path(data)])
-    if removed:
-        print(f"[demo] removed {len(removed)} temporary file(s) of killed runs, e.g. {removed[0]}", flush=True)
-    todo = pipeline.jobs([s for s in stages if not only or s.name in only])
-    pipeline.run(todo, parallel=len(todo) if launcher != "local" else jobs)
-    total = time.perf_counter() - start
-    times = write_times(stage_times(todo), Path(logs) / "pipeline" / TIMES, total)
-    print(f"[demo] stage times (also in {Path(logs) / 'pipeline' / TIMES}):\n{times}", end="", flush=True)
-    print(f"[demo] all stages complete in {total:.0f} s; report in {report}", flush=True)
+    with hold_roots([logs, report, data]):  # one pipeline per folder: refused here if another holds one
+        pipeline = Pipeline(Path(logs), {"logs": logs, "report": report, "data": data}, overrides=overrides,
+                            launcher=launcher, resources=resources, threads=threads)
+        start = time.perf_counter()
+        if launcher == "local" and jobs > 1:
+            start_server()  # its imports overlap with the sweep and the first job's set-up
+        removed = sweep_temporaries([Path(logs), Path(report), Path(data)])
+        if removed:
+            print(f"[demo] removed {len(removed)} temporary file(s) of killed runs, e.g. {removed[0]}", flush=True)
+        todo = pipeline.jobs([s for s in stages if not only or s.name in only])
+        pipeline.run(todo, parallel=len(todo) if launcher != "local" else jobs)
+        total = time.perf_counter() - start
+        times = write_times(stage_times(todo), Path(logs) / "pipeline" / TIMES, total)
+        print(f"[demo] stage times (also in {Path(logs) / 'pipeline' / TIMES}):\n{times}", end="", flush=True)
+        print(f"[demo] all stages complete in {total:.0f} s; report in {report}", flush=True)

@@ -3,12 +3,15 @@
 A run is one folder, `<logs>/<run>` (e.g. `lightning_logs/demo/gaze/rgb_branch`): the logger's `save_dir/name/version`,
 tensorboard events, `config.yaml`, `checkpoints/` (`last.ckpt` and the ModelCheckpoint's kept one), and
 - `table1_row.csv` / `.md`: a gaze model's Table I row (SaliencyTask, `gazeattn test`);
+- `test_scores.npz`: each gaze test frame's KLD and CC, driving flag, command and (where the data module
+  says) its episode and frame (SaliencyTask, `gazeattn test`), what Table I's intervals resample;
 - `table2_row.csv` / `.md`: an agent's Table II row (AgentTask, `gazeattn test`);
 - `test_frames.npz`: each test frame's task-weighted errors, command and town (AgentTask, `gazeattn test`),
   what the intervals resample;
 - `val_curve.csv`: an agent's test-set errors at every validation (the paper's Figure 7);
 - `test_examples.h5`: a few test frames with predicted and true maps (SaliencyTestExamples, Figure 5);
 - `.done`: the pipeline's marker of a finished fit-and-test, holding the checkpoint it tested.
+`run_precision` reads the trainer precision a run used from its `config.yaml` (LightningCLI's).
 
 This module imports nothing of gazeattn's tasks, callbacks or reports, so each of them can import it.
 """
@@ -21,11 +24,11 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
-from gazeattn.metrics.control import TASKS
-from gazeattn.vocab import COMMANDS, NUM_INTENTIONS
+from gazeattn.vocab import COMMANDS, NUM_INTENTIONS, TASKS
 
 CHECKPOINTS = "checkpoints"
 LAST_CHECKPOINT = "last.ckpt"
@@ -35,6 +38,8 @@ TABLE2_ROW = "table2_row.csv"
 CURVE = "val_curve.csv"
 EXAMPLES = "test_examples.h5"
 TEST_FRAMES = "test_frames.npz"
+TEST_SCORES = "test_scores.npz"
+CONFIG = "config.yaml"
 
 # Table I row: (csv column, Markdown header); the first five are the paper's Table I, the rest the other metrics
 TABLE1_COLUMNS = (
@@ -243,6 +248,50 @@ def read_test_frames(run: str | Path) -> dict[str, np.ndarray]:
         raise DataError(path, "missing: run `gazeattn test` on this agent first")
     with np.load(path) as f:
         return {k: f[k] for k in f.files}
+
+
+def write_test_scores(folder: str | Path, scores: Mapping[str, np.ndarray], episodes: Sequence[str] = ()) -> Path:
+    """Write a gaze model's test frames as `folder/test_scores.npz` (compressed, atomically): `kld`, `cc` (N,)
+    float64 (each frame's scores: their means are the Table I row's all-frame KLD and CC, those of the driving
+    frames its driving ones), `driving` (N,) bool, `command` (N,) int64, `episode` (N,) int64 (an index into
+    `episodes` (E,) str; -1: unknown) and `frame` (N,) int64 (the frame's index in its episode; -1: unknown)."""
+    path = Path(folder) / TEST_SCORES
+    n = len(scores["kld"])
+    unknown = np.full(n, -1, np.int64)
+    arrays = {"kld": np.asarray(scores["kld"], np.float64), "cc": np.asarray(scores["cc"], np.float64),
+              "driving": np.asarray(scores["driving"], bool), "command": np.asarray(scores["command"], np.int64),
+              "episode": np.asarray(scores.get("episode", unknown), np.int64),
+              "frame": np.asarray(scores.get("frame", unknown), np.int64),
+              "episodes": np.asarray(list(episodes), dtype=str)}
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
+    return path
+
+
+def read_test_scores(run: str | Path) -> dict[str, np.ndarray]:
+    """The arrays of a gaze run's test_scores.npz (see `write_test_scores`); DataError if the run has none."""
+    path = Path(run) / TEST_SCORES
+    if not path.is_file():
+        raise DataError(path, "missing: run `gazeattn test` on this gaze model first")
+    with np.load(path) as f:
+        return {k: f[k] for k in f.files}
+
+
+# --- the run's configuration --------------------------------------------------------------------------------
+
+def run_precision(run: str | Path) -> str | None:
+    """The trainer precision in a run's config.yaml (what LightningCLI saved: gazeattn.precision's choice where
+    it was unset); None where the run has no config.yaml or it names none."""
+    path = Path(run) / CONFIG
+    if not path.is_file():
+        return None
+    try:
+        config = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as err:
+        raise DataError(path, f"not YAML ({err})") from None
+    trainer = config.get("trainer") if isinstance(config, dict) else None
+    precision = trainer.get("precision") if isinstance(trainer, dict) else None
+    return None if precision is None else str(precision)
 
 
 # --- the validation curve -----------------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Names shared by every stage: high-level commands and frame labels, with their index order."""
+"""Names shared by every stage: high-level commands, frame labels and control outputs, with their index order."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ COMMANDS = ("follow", "left", "right", "straight", "none")
 COMMAND_INDEX = {name: i for i, name in enumerate(COMMANDS)}
 NUM_INTENTIONS = 4  # gaze-model branches: follow, left, right, straight ('none' uses follow)
 LABELS = ("driving", "traffic")
+TASKS = ("steer", "throttle", "brake", "speed")  # the agents' outputs and targets, in column order
 
 # CoRL2017 / CARLA 0.8 planner codes in targets column 24
 CIL_CODE_TO_COMMAND = {2: 0, 3: 1, 4: 2, 5: 3}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from config_helpers import ROOT
 
 from gazeattn.errors import GazeattnError
 from gazeattn.pipeline import Pipeline, Stage, demo
@@ -191,7 +192,7 @@ def test_stage_times_count_side_by_side_runs_once_and_skipped_runs_not_at_all(tm
 
 
 def test_a_run_in_this_process_and_a_job_process_report_their_cpu_time(tmp_path, capsys):
-    """In this process: the process's CPU time over the run; a job of its own: the wait4 usage of its process."""
+    """In this process: the process's CPU time over the run; a job of its own: the CPU time its process reports."""
     import time as time_module
 
     def busy(argv):
@@ -207,5 +208,11 @@ def test_a_run_in_this_process_and_a_job_process_report_their_cpu_time(tmp_path,
     assert job.cpu >= 0.3 and job.wall >= 0.3
     (job,) = pipe.jobs([Stage("spin", run="x")])
     job.cpus = [0]
-    pipe._report(job, lambda: (pipe.call(["synth", "--help"], job), "done")[1])  # a real `gazeattn` process
-    assert job.cpu > 0.2 and "CPU s" in capsys.readouterr().out  # python + torch import alone take that
+    synth = ["synth", "--config", str(ROOT / "configs/demo/synth.yaml"), "--out", str(tmp_path / "out"),
+             "--recordings.frames", "40", "--recordings.sets", "[{prefix: Town01_s01, town: Town01, subject: s01, episodes: 1}]",
+             "--cil.frames_per_file", "8", "--cil.chunk_files", "1", "--cil.train", "[{town: Town01, files: 1}]",
+             "--cil.val", "[{town: Town01, files: 1}]", "--workers", "1"]  # fmt: skip
+    before = time_module.process_time()
+    pipe._report(job, lambda: (pipe.call(synth, job), "done")[1])  # a real `gazeattn` job process, forked
+    assert time_module.process_time() - before < 0.2  # this process only waited
+    assert job.cpu > 0.3 and "CPU s" in capsys.readouterr().out  # rendering 56 frames takes that, in the job

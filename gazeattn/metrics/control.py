@@ -18,6 +18,8 @@ from torch import Tensor, nn
 from torchmetrics import Metric
 from torchmetrics.utilities import dim_zero_cat
 
+from gazeattn.vocab import TASKS
+
 __all__ = [
     "TASKS",
     "CODEVILLA_WEIGHTS",
@@ -30,7 +32,6 @@ __all__ = [
     "FrameErrors",
 ]
 
-TASKS = ("steer", "throttle", "brake", "speed")
 BRANCH_WEIGHT, SPEED_WEIGHT = 0.95, 0.05
 CONTROL_WEIGHTS = (0.5, 0.45, 0.05)  # steer, throttle, brake inside the branch loss
 CODEVILLA_WEIGHTS = (*(BRANCH_WEIGHT * w for w in CONTROL_WEIGHTS), SPEED_WEIGHT)

@@ -1,0 +1,99 @@
+"""Pipeline jobs as processes forked from a server that has imported torch, Lightning and gazeattn once.
+
+A `gazeattn` process pays 6-9 s of imports before it does anything on a 2-core CPU (torch, Lightning,
+torchmetrics); the demo starts 28 of them, the test suite's miniature pipelines many more. Here each job is a
+child of one fork server per pipeline (multiprocessing's `forkserver` start method, its modules preloaded): the
+child starts in a fraction of a second with everything imported, and is still a process of its own, as a
+`python -m gazeattn` job was: its own cores (affinity) and intra-op threads, its output in the job's log file, its
+exit code, and it dies with the pipeline (the server exits when the pipeline's end of its pipe closes, even
+under `kill -9`, and each child has PR_SET_PDEATHSIG on the server). The server forks before any torch
+computation has run in it, so no OpenMP pool is copied into a child.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import resource
+import sys
+from collections.abc import Mapping
+
+PRELOAD = ["torch", "lightning.pytorch", "gazeattn.cli", "gazeattn.callbacks", "gazeattn.data", "gazeattn.models",
+           "gazeattn.tasks"]
+
+_context = None
+
+
+def _server():
+    """The fork-server context (started on the first job; its preloaded modules imported there once)."""
+    global _context
+    if _context is None:
+        _context = multiprocessing.get_context("forkserver")
+        _context.set_forkserver_preload(PRELOAD)
+    return _context
+
+
+def start_server() -> None:
+    """Start the fork server now, without waiting for its imports (a job asked for meanwhile waits for them)."""
+    from multiprocessing import forkserver
+
+    _server()
+    forkserver.ensure_running()
+
+
+def _cpu_seconds() -> float:
+    """CPU seconds of this process and its waited-for children (loader workers, synth pools)."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _job(argv: list[str], log: str, env: Mapping[str, str], cpu_out) -> None:
+    """In the child: take the job's environment and log file, adopt its cores and threads, run the command."""
+    from gazeattn.workers import PARENT_ENV
+
+    os.environ.clear()
+    os.environ.update(env)
+    os.environ[PARENT_ENV] = str(os.getppid())  # the fork server: its death (it follows the pipeline's) is ours
+    multiprocessing.set_start_method(None, force=True)  # the platform's default, as in a fresh process (loader
+    # workers forked from here, not from another fork server that would import everything again)
+    fd = os.open(log, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
+    from gazeattn.cli import main
+    from gazeattn.workers import adopt_job_share
+
+    adopt_job_share()
+    code = 1
+    try:
+        code = main(argv)
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        cpu_out.send(_cpu_seconds())
+        cpu_out.close()
+    sys.exit(code)
+
+
+def run_job(argv: list[str], log: str, env: Mapping[str, str]) -> tuple[int, float]:
+    """Run `gazeattn <argv>` as a forked job with environment `env` (gazeattn.workers.job_env), its output appended
+    to `log`; (exit code, the CPU seconds of the job and its waited-for children; 0 if it died before saying)."""
+    ctx = _server()
+    receive, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_job, args=(list(argv), str(log), dict(env), send))
+    proc.start()
+    send.close()
+    try:
+        proc.join()
+    except BaseException:
+        proc.kill()
+        proc.join()
+        raise
+    try:
+        cpu = receive.recv() if receive.poll() else 0.0
+    except EOFError:  # killed before it could say
+        cpu = 0.0
+    receive.close()
+    return (1 if proc.exitcode is None else proc.exitcode), cpu
