@@ -51,10 +51,13 @@ def lightning_main(args: list[str] | None = None, run: bool = True):
     from lightning.pytorch.cli import LightningCLI
 
     import gazeattn.callbacks  # noqa: F401  (imported: configs can name the classes by their short names)
-    import gazeattn.data  # noqa: F401
     import gazeattn.models  # noqa: F401
     import gazeattn.tasks  # noqa: F401
+    from gazeattn.data import DATAMODULE_MODULES
     from gazeattn.precision import precision_for
+
+    for module in DATAMODULE_MODULES:  # the DataModules, by their short names too
+        importlib.import_module(module)
 
     class GazeattnCLI(LightningCLI):
         def add_arguments_to_parser(self, parser) -> None:  # called for each subcommand's parser

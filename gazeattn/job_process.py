@@ -18,8 +18,8 @@ import resource
 import sys
 from collections.abc import Mapping
 
-PRELOAD = ["torch", "lightning.pytorch", "gazeattn.cli", "gazeattn.callbacks", "gazeattn.data", "gazeattn.models",
-           "gazeattn.tasks"]
+PRELOAD = ["torch", "lightning.pytorch", "gazeattn.cli", "gazeattn.callbacks", "gazeattn.data.gaze_datamodule",
+           "gazeattn.data.driving_datamodule", "gazeattn.data.driving_clips", "gazeattn.models", "gazeattn.tasks"]
 
 _context = None
 

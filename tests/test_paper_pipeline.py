@@ -1,6 +1,8 @@
-"""The paper-size pipeline runs as written: `configs/paper/pipeline.yaml` end to end, and the README's scaling-up
-commands one by one, at paper model sizes on a few synthetic frames. Only steps, frames and batches are
-overridden, never a path: each stage must find what the one before it wrote."""
+"""The paper-size pipeline runs as written: the README's scaling-up commands one by one, then
+`configs/paper/pipeline.yaml` end to end in the same folder, at paper model sizes on a few synthetic frames. Only
+steps, frames and batches are overridden, never a path: each stage must find what the one before it wrote, and
+the pipeline must find (and finish, not redo) what the README's commands wrote: the same runs, sidecars and
+episodes in the same places. Every paper-size model trains one step."""
 
 from __future__ import annotations
 
@@ -15,38 +17,75 @@ from config_helpers import ROOT
 from gazeattn.cli import main
 from gazeattn.runs import TABLE1_ROW, TABLE2_ROW
 
-# a few frames of each kind: 4 gaze episodes of 30 frames (448x196), 4 CoRL2017 files of 6 frames
+# a few frames of each kind: 4 gaze episodes of 30 frames (448x196), 4 CoRL2017 files of 3 frames
 SYNTH = [
     "--recordings.frames", "30",
     "--recordings.sets", "[{prefix: Town01_s01, town: Town01, subject: s01, episodes: 2},"
                          " {prefix: Town01_val_s08, town: Town01, subject: s08, episodes: 1},"
                          " {prefix: Town01_test_s09, town: Town01, subject: s09, episodes: 1}]",
-    "--cil.frames_per_file", "6", "--cil.chunk_files", "1",
+    "--cil.frames_per_file", "3", "--cil.chunk_files", "1",
     "--cil.train", "[{town: Town01, files: 2}]",
     "--cil.val", "[{town: Town01, files: 1}, {town: Town02, files: 1}]",
 ]  # fmt: skip
 STEPS = ["--trainer.max_steps", "1", "--trainer.val_check_interval", "1", "--trainer.limit_val_batches", "1",
-         "--trainer.limit_test_batches", "1", "--trainer.enable_progress_bar", "false"]  # fmt: skip
+         "--trainer.num_sanity_val_steps", "0", "--trainer.limit_test_batches", "1",
+         "--trainer.enable_progress_bar", "false"]  # fmt: skip
 GAZE = [*STEPS, "--data.init_args.batch_size", "1"]
 AGENTS = [*STEPS, "--data.init_args.batch_size", "2"]
 PREDICT = ["--data.init_args.batch_size", "4", "--trainer.enable_progress_bar", "false"]
-REPORT = ["--mask_frame", "3"]  # the frame of Figure 4: the tiny SeqVal has 12
-# one short episode per agent, cut after 2 steps (the paper-size gaze model online is seconds a step on a CPU)
-DRIVE = ["--tasks", "[straight]", "--conditions", "[training]", "--episodes", "1", "--max_steps", "2"]
+REPORT = ["--mask_frame", "3"]  # the frame of Figure 4: the tiny SeqVal has 6
+# one short episode per agent, cut after 1 step (the paper-size gaze model online is seconds a step on a CPU)
+DRIVE = ["--tasks", "[straight]", "--conditions", "[training]", "--episodes", "1", "--max_steps", "1"]
 OVERRIDES = {"synth": SYNTH, "gaze_branches": GAZE, "gaze_fusion": GAZE, "gaze_intention": GAZE,
              "gaze_baselines": GAZE, "attention": PREDICT, "agents": AGENTS, "drive": DRIVE, "report": REPORT}
 GAZE_RUNS = ("rgb_branch", "flow_branch", "fusion", "intention", "mean_map", "mlnet", "rmdn", "deepgaze")
 
 
-@pytest.fixture()
-def workspace(tmp_path, monkeypatch):
-    """An empty folder to run in, with the repository's configs (read-only use) where the commands expect them."""
-    (tmp_path / "configs").symlink_to(ROOT / "configs", target_is_directory=True)
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
+def readme_commands() -> list[str]:
+    """The shell commands of the README's scaling-up block (the ```sh block under "Scaling up")."""
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Scaling up"):]
+    block = re.search(r"```sh\n(.*?)```", section, re.S).group(1)
+    return [line for line in block.replace("\\\n", " ").splitlines() if line.startswith("gazeattn ")]
 
 
-def test_the_paper_pipeline_runs_as_written(workspace):
+@pytest.fixture(scope="module")
+def readme_run(tmp_path_factory):
+    """An empty folder with the repository's configs (read-only use) where the commands expect them, after the
+    README's scaling-up commands ran in it one by one: (the folder, each command with its exit code)."""
+    workspace = tmp_path_factory.mktemp("paper")
+    (workspace / "configs").symlink_to(ROOT / "configs", target_is_directory=True)
+    codes = []
+    with pytest.MonkeyPatch.context() as patch:
+        patch.chdir(workspace)
+        for command in readme_commands():
+            argv = shlex.split(command)[1:]
+            extra = {"synth": SYNTH, "predict": PREDICT, "drive": DRIVE}.get(argv[0], [])
+            if argv[0] in ("fit", "test"):
+                extra = AGENTS if "configs/trainer/agent.yaml" in argv else GAZE
+            codes.append((command, main([*argv, *extra])))
+            if codes[-1][1]:
+                break
+    return workspace, codes
+
+
+def test_the_readme_scaling_up_commands_run_as_written(readme_run, monkeypatch):
+    workspace, codes = readme_run
+    monkeypatch.chdir(workspace)
+    assert len(codes) == len(readme_commands()) >= 8
+    assert [c for c, code in codes if code] == []
+    logs = workspace / "lightning_logs" / "paper"
+    assert (logs / "gaze" / "intention" / TABLE1_ROW).is_file()
+    assert (logs / "agents" / "dual" / "seed1" / TABLE2_ROW).is_file()
+    table2 = Path("reports/paper/table2.md").read_text()
+    assert "| dual | 1 |" in table2 and "| blind_mean | 1 |" in table2  # one seed, against the image-blind floor
+    table3 = Path("reports/paper/table3.md").read_text()
+    assert "| expert | 1 | 1 |" in table3 and "| dual | 1 | 1 |" in table3 and "| blind | 1 | 1 |" in table3
+
+
+def test_the_paper_pipeline_runs_as_written(readme_run, monkeypatch):
+    workspace, _ = readme_run
+    monkeypatch.chdir(workspace)
     overrides = yaml.safe_dump(OVERRIDES, default_flow_style=True, width=10_000)
     assert main(["demo", "--config", "configs/paper/pipeline.yaml", "--overrides", overrides]) == 0
     logs = workspace / "lightning_logs" / "paper"
@@ -59,29 +98,3 @@ def test_the_paper_pipeline_runs_as_written(workspace):
     report = (workspace / "reports" / "paper" / "report.md").read_text()
     assert "Intention-Branched DR(eye)VE" in report and "| dual | 3 |" in report
     assert "## Table III" in report and "| expert | 1 | 1 |" in report and "| dual_raw | 3 | 3 |" in report
-
-
-def readme_commands() -> list[str]:
-    """The shell commands of the README's scaling-up block (the ```sh block under "Scaling up")."""
-    text = (ROOT / "README.md").read_text()
-    section = text[text.index("## Scaling up"):]
-    block = re.search(r"```sh\n(.*?)```", section, re.S).group(1)
-    return [line for line in block.replace("\\\n", " ").splitlines() if line.startswith("gazeattn ")]
-
-
-def test_the_readme_scaling_up_commands_run_as_written(workspace):
-    commands = readme_commands()
-    assert len(commands) >= 8
-    for command in commands:
-        argv = shlex.split(command)[1:]
-        extra = {"synth": SYNTH, "predict": PREDICT, "drive": DRIVE}.get(argv[0], [])
-        if argv[0] in ("fit", "test"):
-            extra = AGENTS if "configs/trainer/agent.yaml" in argv else GAZE
-        assert main([*argv, *extra]) == 0, command
-    logs = workspace / "lightning_logs" / "paper"
-    assert (logs / "gaze" / "intention" / TABLE1_ROW).is_file()
-    assert (logs / "agents" / "dual" / "seed1" / TABLE2_ROW).is_file()
-    table2 = Path("reports/paper/table2.md").read_text()
-    assert "| dual | 1 |" in table2 and "| blind_mean | 1 |" in table2  # one seed, against the image-blind floor
-    table3 = Path("reports/paper/table3.md").read_text()
-    assert "| expert | 1 | 1 |" in table3 and "| dual | 1 | 1 |" in table3 and "| blind | 1 | 1 |" in table3

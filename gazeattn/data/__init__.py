@@ -1,7 +1,25 @@
-"""DataModules and readers of the real formats; configs can name the DataModules by their short names."""
+"""DataModules and readers of the real formats; configs can name the DataModules by their short names.
 
-from gazeattn.data.driving_clips import DrivingClipsDataModule
-from gazeattn.data.driving_datamodule import DrivingDataModule
-from gazeattn.data.gaze_datamodule import GazeDataModule
+The DataModules (and with them Lightning) are imported on first use, so that a process that only reads or
+writes data (a `gazeattn prepare` worker, a reader) does not pay for Lightning's import.
+"""
 
-__all__ = ["DrivingClipsDataModule", "DrivingDataModule", "GazeDataModule"]
+from __future__ import annotations
+
+import importlib
+
+_HOMES = {
+    "DrivingClipsDataModule": "gazeattn.data.driving_clips",
+    "DrivingDataModule": "gazeattn.data.driving_datamodule",
+    "GazeDataModule": "gazeattn.data.gaze_datamodule",
+}
+DATAMODULE_MODULES = tuple(sorted(set(_HOMES.values())))
+
+__all__ = list(_HOMES)
+
+
+def __getattr__(name: str):
+    """A DataModule class by its short name, imported on first use (PEP 562)."""
+    if name in _HOMES:
+        return getattr(importlib.import_module(_HOMES[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
