@@ -21,7 +21,14 @@ from gazeattn.data.cil_hdf5 import index_split
 from gazeattn.errors import DataError
 from gazeattn.metrics.control import CODEVILLA_WEIGHTS
 from gazeattn.reports.table2 import summarise, table2
-from gazeattn.runs import TABLE2_COMMANDS, TABLE2_METRICS, TABLE2_ROW, read_test_frames, write_curve_point
+from gazeattn.runs import (
+    TABLE2_COMMANDS,
+    TABLE2_METRICS,
+    TABLE2_ROW,
+    read_test_frames,
+    run_precision,
+    write_curve_point,
+)
 from gazeattn.runs import write_table2_row as write_row
 from gazeattn.tasks.agent import AgentTask
 
@@ -140,6 +147,7 @@ def test_fit_then_test_writes_curve_and_table2_row(tmp_path, agent):
         assert float(r["mae"]) == pytest.approx(total, rel=1e-5)
     ckpt = run / "checkpoints" / "last.ckpt"
     assert torch.load(ckpt, weights_only=True)["global_step"] == 6  # no pickled code in the checkpoint
+    assert run_precision(run) in ("bf16-mixed", "32-true")  # what the report states, from its config.yaml
 
     assert main(["test", *args, "--trainer.logger.init_args.version", "elsewhere", "--ckpt_path", str(ckpt)]) == 0
     (row,) = _read(run / "table2_row.csv")  # into the run it tests, whatever the logger's folder
@@ -230,10 +238,13 @@ def test_table2_reads_old_rows_without_per_command_columns(tmp_path):
     text = table2([tmp_path], out=tmp_path / "t2.md")
     head, _, raw, dual = text.splitlines()[:4]
     assert head.endswith("| MAE speed | MAE follow | MAE left | MAE right | MAE straight |")
-    assert head.startswith("| Agent | seeds | Multi-Task MSE (↓) | Multi-Task MAE (↓) | MSE vs raw | MAE vs raw |")
-    assert raw == ("| raw | 1 | 0.0200 ± 0.0000 | 0.0400 ± 0.0000 | — | — | "
+    assert head.startswith("| Agent | seeds | Multi-Task MSE (↓) | Multi-Task MAE (↓) | MSE vs raw | MAE vs raw | "
+                           "P(MAE < raw) | MAE verdict |")
+    assert raw == ("| raw | 1 | 0.0200 ± 0.0000 | 0.0400 ± 0.0000 | — | — | — | — | "
                    + " | ".join(["0.0100 ± 0.0000"] * 4) + " | n/a | n/a | n/a | n/a |")
-    assert dual.startswith("| dual | 2 | 0.0100 ± 0.0000 | 0.0200 ± 0.0000 | -50.0% | -50.0% |")
+    # one seed of raw against two of dual: the change, but no interval and no verdict
+    assert dual.startswith("| dual | 2 | 0.0100 ± 0.0000 | 0.0200 ± 0.0000 | -50.0% (no interval: 1 seed of raw) | "
+                           "-50.0% (no interval: 1 seed of raw) | n/a | below raw: n/a |")
     assert dual.endswith("| 0.2000 ± 0.1414 | n/a | n/a |")  # left: (0.1, 0.3); right: NaN; straight: none
     table = {r["agent"]: r for r in _read(tmp_path / "t2.csv")}
     assert float(table["dual"]["mae_left_mean"]) == pytest.approx(0.2) and table["raw"]["mae_left_mean"] == "nan"

@@ -17,22 +17,37 @@ from gazeattn.reports import report as report_module
 from gazeattn.reports.blind import blind_rows
 from gazeattn.runs import CURVE as CURVE_FILE
 from gazeattn.runs import EXAMPLES as EXAMPLES_FILE
-from gazeattn.runs import write_table1_row, write_table2_row
+from gazeattn.runs import write_table1_row, write_table2_row, write_test_frames, write_test_scores
 
 GAZE = {"gaze/mean": ("Mean fixation map", 1.30, 0.50), "gaze/plain": ("DR(eye)VE", 1.00, 0.60),
         "gaze/ib": ("Intention-Branched DR(eye)VE", 0.90, 0.65)}
-AGENT_MAE = {"raw": 0.020, "dual": 0.015, "dual_raw": 0.019}
+# per agent its MAE at seed 1 less 0.001 (seed 2: 0.001 more): dual 23% below raw, hard within 1% (a tie), soft
+# 7.4% below (inside 10%, but 2 seeds cannot tell), dual_raw 5% below raw, the dual agent 20% below it
+AGENT_MAE = {"raw": 0.020, "hard": 0.0201, "soft": 0.0184, "dual": 0.015, "dual_raw": 0.019}
+AGENTS = list(AGENT_MAE)
+GAZE_FRAMES = 20  # 10 driving, then 10 traffic frames
+WIGGLE = np.tile([-0.02, 0.02], GAZE_FRAMES // 2)  # mean 0 on either half
+FRAME_NOISE = np.tile([-0.001, 0.001], 25)  # an agent seed's 50 test frames: mean exactly its MAE
 
 
 def _runs(logs: Path) -> None:
+    driving = np.arange(GAZE_FRAMES) < GAZE_FRAMES // 2
     for run, (name, kld, cc) in GAZE.items():
         write_table1_row(logs / run, {"model": name, "kld": kld, "cc": cc, "kld_driving": kld - 0.1,
                                       "cc_driving": cc + 0.05})
+        # driving frames 0.1 easier than the mean, traffic frames 0.1 harder: the row's all and driving values
+        write_test_scores(logs / run, {"kld": kld + np.where(driving, -0.1, 0.1) + WIGGLE,
+                                       "cc": cc + np.where(driving, 0.05, -0.05) + WIGGLE / 4, "driving": driving,
+                                       "command": np.zeros(GAZE_FRAMES), "episode": np.zeros(GAZE_FRAMES),
+                                       "frame": np.arange(GAZE_FRAMES)}, ["ep"])
     for agent, mae in AGENT_MAE.items():
         for seed in (1, 2):
             run = logs / f"agents/{agent}/seed{seed}"
             value = mae + 0.001 * seed
             write_table2_row(run, {"agent": agent, "seed": seed, "step": 20, "mse": 2 * value, "mae": value})
+            write_test_frames(run, {"ae": value + FRAME_NOISE, "se": 2 * value + FRAME_NOISE,
+                                    "command": np.zeros(50), "town": np.full(50, -1)}, [])
+            (run / "config.yaml").write_text("trainer:\n  precision: bf16-mixed\n")
             # step 20 logged twice (a resumed run): the last value wins
             (run / CURVE_FILE).write_text(f"step,mse,mae\n10,0.1,0.05\n20,9,9\n20,{2 * value},{value}\n")
 
@@ -68,27 +83,113 @@ def _pipeline_outputs(tmp_path: Path) -> tuple[Path, Path]:
     return logs, cil
 
 
+def _verdicts(text: str) -> dict[str, list[str]]:
+    """The verdict table's rows by claim: [verdict, evidence, what would decide it]."""
+    section = text.split("## The paper's claims: verdicts")[1].split("\n## ")[0]
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in section.splitlines() if line.startswith("| ")]
+    return {r[0]: r[1:] for r in rows[1:]}
+
+
 def test_report_writes_tables_figures_and_checks_the_claims(tmp_path):
     logs, cil = _pipeline_outputs(tmp_path)
-    path = report_module.report(gaze_runs=list(GAZE), agents=["raw", "dual", "dual_raw"], seeds=[1, 2], logs=logs,
+    path = report_module.report(gaze_runs=list(GAZE), agents=AGENTS, seeds=[1, 2], logs=logs,
                                 out=tmp_path / "out", examples_run="gaze/ib", cil_root=cil, mask_frame=25)
     text = path.read_text()
     for name in ("fig4_masks.png", "fig5_predictions.png", "fig7_test_mae.png", "table1.md", "table2.csv"):
         assert (tmp_path / "out" / name).stat().st_size > 0
         assert name in text or name.endswith((".md", ".csv"))
-    # raw MAE mean 0.0215, dual 0.0165: -23.3 %; the claims are checked against these numbers
-    assert "dual vs raw test MAE: 0.0165 vs 0.0215 (-23.3%" in text
-    assert ("Intention-branched vs plain DR(eye)VE (all frames): KLD 0.900 vs 1.000, CC 0.650 vs 0.600: "
-            "the paper's ordering holds") in text
-    assert ("Intention-branched vs the mean fixation map (driving frames): KLD 0.800 vs 1.200, CC 0.700 vs 0.550: "
-            "beating the mean map holds") in text
+    verdicts = _verdicts(text)
+    assert list(verdicts) == ["IB best in Table I", "driving frames easier than traffic frames",
+                              "dual below raw (paper: -25.5% MAE)", "dual learns faster", "hard close to raw",
+                              "soft no gain", "dual's gain survives dual_raw"]
+    # IB 0.1 below plain DR(eye)VE's KLD and 0.05 above its CC on every frame, further from the mean map: 8 wins
+    assert verdicts["IB best in Table I"][0] == "supported" and "8 comparisons: 8 supported" in verdicts[
+        "IB best in Table I"][1]
+    easier = verdicts["driving frames easier than traffic frames"]
+    assert easier[0] == "supported" and "KLD driving − traffic -0.200 [" in easier[1]
+    # raw MAE mean 0.0215, dual 0.0165: -23.3%, every dual seed below every raw seed
+    dual = verdicts["dual below raw (paper: -25.5% MAE)"]
+    assert dual[0] == "supported" and dual[1].startswith("MAE -23.3% [") and "P(lower) 1.00" in dual[1]
+    assert dual[2] == "—"
+    assert verdicts["dual learns faster"][0] == "supported"
+    assert verdicts["hard close to raw"][0] == "supported"
+    soft = verdicts["soft no gain"]  # 0.0199 vs 0.0215, -7.4%: inside 10%, but at 2 seeds the interval passes -10%
+    assert soft[0] == "undecided at this size" and soft[1].startswith("MAE -7.4% [")
+    assert soft[2].startswith("about ") and "seeds per group (now 2) would make it supported" in soft[2]
+    assert verdicts["dual's gain survives dual_raw"][0] == "supported"
+    # nothing reads a claim off a point estimate or the seeds' spread any more
+    assert "ordering holds" not in text and "spread" not in text and "survives the control" not in text
+    assert f"written on a CPU {report_module.cpu_model()}" in text
+    assert "bf16-mixed for raw seeds 1 2, hard seeds 1 2, soft seeds 1 2, dual seeds 1 2, dual_raw seeds 1 2." in text
+    assert "Another CPU" in text and "another precision gives other digits" in text
     assert report_module.read_curve(logs / "agents/raw/seed1", "mae") == [(10, 0.05), (20, 0.021)]
     blind = next(r for r in blind_rows(cil) if r["agent"] == "blind_mean" and r["town"] == "all")
     assert f"dual: test MAE 0.0165, {0.0165 / blind['mae']:.2f}x the image-blind predictor's ({blind['mae']:.4f}" in text
+    assert f"below 0.5x the floor ({0.5 * blind['mae']:.4f}), supported." in text
     assert "| blind_mean | 1 |" in text and "| blind_speed | 1 |" in text  # Table II's floor
-    # dual 0.0165 +- 0.0007 vs its capacity control 0.0205: the gain over raw survives the control
-    assert ("Capacity control: dual 0.0165 vs dual_raw (the same net, raw frames on both stacks) 0.0205 vs raw "
-            "0.0215: the dual agent's gain over raw survives the control") in text
+    assert "| dual | 2 | 0.0330 ± 0.0014 | 0.0165 ± 0.0007 | -23.3% [" in text  # Table II's row, its interval
+    assert "| dual vs dual_raw | 2 vs 2 |" in text
+    assert "## Learning speed" in text and "steps to raw's final MAE (0.0215)" in text
+    assert "band: the seeds' range, min to max" in text
+
+
+def test_verdict_table_on_losses_ties_and_missing_runs(tmp_path):
+    """A model better than IB contradicts "IB best"; dual above raw contradicts "dual below raw" (and the learning
+    speed: a larger area); hard 50% above raw contradicts "close"; no dual_raw runs: not measured."""
+    runs = {}
+    driving = np.arange(GAZE_FRAMES) < GAZE_FRAMES // 2
+    for name, kld in (("Intention-Branched DR(eye)VE", 1.0), ("DeepGaze II", 0.8), ("DR(eye)VE", 1.0)):
+        run = tmp_path / name.split()[0]
+        write_table1_row(run, {"model": name, "kld": kld, "cc": 0.5, "kld_driving": kld, "cc_driving": 0.5})
+        write_test_scores(run, {"kld": kld + WIGGLE, "cc": 0.5 + WIGGLE, "driving": driving,
+                                "command": np.zeros(GAZE_FRAMES), "episode": np.zeros(GAZE_FRAMES),
+                                "frame": np.arange(GAZE_FRAMES)}, ["ep"])
+        runs[name] = run
+    gaze = report_module.table1.build(list(runs.values()))
+    rows = []
+    for agent, mae in (("raw", 0.020), ("dual", 0.030), ("hard", 0.030), ("soft", 0.0202)):
+        for seed in (1, 2, 3):
+            value = mae + 0.0005 * seed
+            rows.append({"agent": agent, "seed": seed, "town": "all", "mae": value, "mse": 2 * value})
+    versus = report_module.comparisons(rows)
+    curve = {a: [[(0, 1.0), (10, 0.5), (20, r["mae"])] for r in rows if r["agent"] == a] for a in ("raw", "dual")}
+    speed = report_module.learning.build(curve, blind_mae=1.0)
+    verdicts = {r[0]: r[1:] for r in report_module.verdict_rows(gaze, versus, speed)}
+    best = verdicts["IB best in Table I"]
+    # against DeepGaze II: 0.2 higher KLD on every frame (contradicted), the same CC; against DR(eye)VE: the same
+    assert best[0] == "contradicted" and "8 comparisons: 0 supported, 2 contradicted, 6 undecided" in best[1]
+    assert "deciding: D_KL all: against DeepGaze II +0.200 [+0.200, +0.200] (contradicted)" in best[1]
+    assert best[2] == "—"
+    easier = verdicts["driving frames easier than traffic frames"]  # the same scores on both: a tie, exactly
+    assert easier[0] == "undecided at this size" and easier[2].startswith("the estimate sits on the claim's boundary")
+    assert verdicts["dual below raw (paper: -25.5% MAE)"][0] == "contradicted"
+    assert verdicts["dual learns faster"][0] == "contradicted"
+    assert verdicts["hard close to raw"][0] == "contradicted"
+    assert verdicts["soft no gain"][0] == "supported"  # +1%: no gain at all
+    assert verdicts["dual's gain survives dual_raw"][:2] == ["not measured here", "no such runs (the same net with "
+                                                             "raw frames on both stacks; not in the paper)"]
+    assert "| dual learns faster | contradicted |" in report_module.verdict_markdown(report_module.verdict_rows(
+        gaze, versus, speed))
+    # what could not be compared keeps a claim whose other parts all hold undecided: a model without per-frame
+    # scores (IB 0.2 above DeepGaze II otherwise), an agent with one seed's curve (dual below raw's otherwise)
+    write_table1_row(tmp_path / "rmdn", {"model": "RMDN", "kld": 0.5, "cc": 0.9, "kld_driving": 0.5, "cc_driving": 0.9})
+    partial = report_module.table1.build([runs["DeepGaze II"], tmp_path / "rmdn"], reference="DeepGaze II")
+    curve["hard"] = curve["raw"][:1]
+    curve["dual"] = [[(0, 1.0), (10, 0.2), (20, 0.01)]] * 3
+    faster = report_module.learning.build(curve, blind_mae=1.0)
+    partial_rows = {r[0]: r[1:] for r in report_module.verdict_rows(partial, versus, faster)}
+    assert partial_rows["IB best in Table I"][0] == "not measured here"  # DeepGaze II has no other scored model
+    assert faster.unmade() == ["hard"] and faster.verdict() == "undecided at this size"
+    assert partial_rows["dual learns faster"][0] == "undecided at this size"
+    assert partial_rows["dual learns faster"][2] == (
+        "the comparisons not made: against hard (fewer than 2 seeds' curves)")
+    write_table1_row(tmp_path / "best", {"model": "Best", "kld": 0.5, "cc": 0.9, "kld_driving": 0.5, "cc_driving": 0.9})
+    write_test_scores(tmp_path / "best", {"kld": 0.5 + WIGGLE, "cc": 0.9 + WIGGLE, "driving": driving,
+                                          "command": np.zeros(GAZE_FRAMES), "episode": np.zeros(GAZE_FRAMES),
+                                          "frame": np.arange(GAZE_FRAMES)}, ["ep"])
+    both = report_module.table1.build([tmp_path / "best", runs["DR(eye)VE"], tmp_path / "rmdn"], reference="Best")
+    best = {r[0]: r[1:] for r in report_module.verdict_rows(both, versus, faster)}["IB best in Table I"]
+    assert best[0] == "undecided at this size" and best[2] == "the comparisons not made: RMDN (no test_scores.npz)"
 
 
 def _drive_lines() -> list[dict]:
@@ -114,7 +215,7 @@ def test_report_adds_table3_its_figure_and_the_closed_loop_claims(tmp_path):
     (drive / "episodes.jsonl").write_text("".join(json.dumps(x) + "\n" for x in _drive_lines()))
     (drive / "videos" / "expert.mp4").write_bytes(b"mp4")
     out = tmp_path / "out"
-    text = report_module.report(gaze_runs=list(GAZE), agents=["raw", "dual"], seeds=[1, 2], logs=logs, out=out,
+    text = report_module.report(gaze_runs=list(GAZE), agents=AGENTS, seeds=[1, 2], logs=logs, out=out,
                                 examples_run="gaze/ib", cil_root=cil, mask_frame=25, drive_run="drive").read_text()
     assert "## Table III: closed-loop driving" in text and (out / "table3.md").read_text() in text
     assert (out / "table3.csv").is_file() and (out / "fig_driving.png").stat().st_size > 0
@@ -123,11 +224,14 @@ def test_report_adds_table3_its_figure_and_the_closed_loop_claims(tmp_path):
     assert "blind drives: success 0% ± 0 over 1 seed(s), 1 episodes" in text and "turns completed 0 of 1." in text
     assert "raw drives: success 75% ± 35 over 2 seed(s), 4 episodes; route completion 85%; driving score 0.85." in text
     assert "The bounds: the expert succeeds in 100% of its episodes, the image-blind agent in 0%" in text
-    assert "dual vs raw in closed loop: success 25% vs 75% (-50 points, spread 35): worse than raw." in text
+    # dual: 0% and 50% against raw's 100% and 50%, two episodes a seed: -50 points, but the interval reaches +25
+    assert ("dual vs raw in closed loop: success 25% vs 75% (-50 [-100, +25] points), better than raw: undecided at "
+            "this size; driving score -0.47 [") in text
+    assert "| dual | 2 | 4 | 25 [0, 75] | 0.38 [" in text and "| expert | 1 | 1 | 100 [100, 100] |" in text
     # offline dual is best (MAE 0.0165 vs 0.0215), closed loop raw: the offline best is not the best driver
     assert ("Offline order (test MAE, best first): dual, raw; closed-loop order (success, then driving score): "
-            "raw, dual.") in text
-    assert "The offline best is not the best driver" in text
+            "raw, dual. These are orders of the means, not verdicts") in text
+    assert "by the means the offline best is not the best driver" in text
 
 
 def test_report_names_a_missing_run(tmp_path):

@@ -275,3 +275,18 @@ def test_information_gain_with_a_baseline_per_image_and_masked_frames():
     metric.update(p, p, fixations=fix, valid=valid, baseline=base)
     want = F.information_gain(p, fix, base)[valid].double().mean()
     assert float(metric.compute()) == pytest.approx(float(want), rel=1e-6)
+
+
+def test_frame_scores_of_a_single_image_stay_one_dimensional():
+    """A test split of one image (a paper-size run tested on one batch of 1): (1,) scores, not 0-d."""
+    from gazeattn.metrics import functional as F
+    from gazeattn.metrics.saliency import FrameScores
+
+    pred, target = torch.rand(1, 6, 5) + 0.1, torch.rand(1, 6, 5) + 0.1
+    target = target / target.sum()
+    scores = FrameScores(labels=("command",))
+    scores.update(pred, target, command=torch.tensor([3]))
+    out = scores.arrays()
+    assert out["kld"].shape == out["cc"].shape == out["command"].shape == (1,)
+    assert out["kld"][0].item() == pytest.approx(F.kld(pred, target, scores.eps)[0].item(), rel=1e-6)
+    assert out["command"].tolist() == [3]

@@ -8,17 +8,21 @@ from pathlib import Path
 import pytest
 import torch
 import yaml
+from gaze_data_helpers import write_dreyeve
 from lightning.pytorch import LightningDataModule, Trainer
 from saliency_helpers import DEMO, TinyGazeDataModule, make_batch
 
 from gazeattn.callbacks.saliency_images import grid
 from gazeattn.cli import main
+from gazeattn.data.gaze_datamodule import GazeDataModule
+from gazeattn.data.prepare import prepare
 from gazeattn.metrics.functional import cc, kld
 from gazeattn.models.dreyeve import MultiBranch, SaliencyBranch
 from gazeattn.models.gaze_model import GazeModel
 from gazeattn.models.mean_map import MeanMap
 from gazeattn.models.mlnet import MLNet
 from gazeattn.overlays import blend as overlay
+from gazeattn.runs import read_test_scores
 from gazeattn.tasks.saliency import SaliencyTask
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,6 +70,29 @@ def test_test_metrics_split_all_and_driving_frames_and_write_the_row(tmp_path):
     assert float(row["cc_driving"]) == pytest.approx(result["test_driving/cc"], rel=1e-6)
     assert float(row["auc"]) == pytest.approx(result["test/auc"], rel=1e-6)
     assert "| oracle |" in (tmp_path / "table1_row.md").read_text()
+    scores = read_test_scores(tmp_path)  # each test frame, in the loader's order: the row is their means
+    assert scores["kld"].tolist() == pytest.approx(kld(pred, target).tolist(), abs=1e-6)
+    assert scores["driving"].tolist() == driving.tolist() and scores["command"].tolist() == [0, 1, 2, 3, 4, 0, 1, 2]
+    assert scores["kld"].mean() == pytest.approx(float(row["kld"]), rel=1e-6)
+    assert scores["cc"][scores["driving"]].mean() == pytest.approx(float(row["cc_driving"]), rel=1e-6)
+    assert scores["episode"].tolist() == [-1] * 8 and len(scores["episodes"]) == 0  # the DataModule names none
+
+
+def test_test_scores_name_each_frame_of_a_gaze_cache(tmp_path):
+    """On a prepared cache the test frames carry their episode and frame index (what pairs two models' frames)."""
+    write_dreyeve(tmp_path / "dr", 1, n=4)  # training: the mean map
+    write_dreyeve(tmp_path / "dr", 40, n=6)
+    write_dreyeve(tmp_path / "dr", 41, n=5, empty=(3,))
+    cache = tmp_path / "cache"
+    prepare(root=str(tmp_path / "dr"), cache=str(cache), reader="dreyeve", full_size=32, coarse_size=16, sigma=2.0,
+            flow_scale=2.0)
+    data = GazeDataModule(str(cache), clip_length=2, batch_size=3, test=["dreyeve_4*"])
+    _trainer(tmp_path).test(SaliencyTask(MeanMap(full_size=32)), data)
+    scores = read_test_scores(tmp_path)
+    assert list(scores["episodes"]) == ["dreyeve_40", "dreyeve_41"]
+    # t >= clip_length - 1 and not empty: 1..5 of episode 40, 1, 2, 4 of 41
+    assert list(zip(scores["episode"].tolist(), scores["frame"].tolist(), strict=True)) == [
+        (0, 1), (0, 2), (0, 3), (0, 4), (0, 5), (1, 1), (1, 2), (1, 4)]
 
 
 def test_mean_map_has_no_training_and_zero_information_gain(tmp_path):
@@ -193,8 +220,11 @@ def test_cli_fit_test_table1_and_fusion_from_the_checkpoints(tmp_path, capsys):
     out = tmp_path / "table1.md"
     assert main(["table1", "--runs", f"[{runs['rgb']},{runs['flow']}]", "--out", str(out)]) == 0
     lines = out.read_text().splitlines()
-    assert lines[2].startswith("| Network | D_KL all") and len(lines) == 6
+    assert lines[2].startswith("| Network | D_KL all") and lines[6] == ""
     assert lines[4].startswith("| SaliencyBranch | ") and lines[5].startswith("| SaliencyBranch | ")
+    # no intention-branched run to compare the others with; each run's driving against its traffic frames
+    assert "(ref − it)" not in out.read_text()
+    assert sum(line.startswith("| SaliencyBranch | 4 | 4 | ") for line in lines) == 2
     with open(out.with_suffix(".csv")) as f:
         rows = list(csv.DictReader(f))
     assert [r["frames"] for r in rows] == ["8.0", "8.0"]

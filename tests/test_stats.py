@@ -12,15 +12,23 @@ from gazeattn.errors import GazeattnError
 from gazeattn.stats import (
     Comparison,
     Estimate,
+    area_comparison,
     area_interval,
     area_under_curve,
+    censored_steps,
+    combine,
     compare,
     difference_interval,
+    group_mean_interval,
     improvement_interval,
+    item_difference_interval,
+    item_improvement,
+    item_mean_interval,
     mean_interval,
     probability_of_improvement,
     seeds_needed,
     seeds_to_decide,
+    steps_comparison,
     steps_to_threshold,
     threshold_interval,
     verdict,
@@ -246,9 +254,122 @@ def test_comparison_cell_and_compare():
         (lambda: area_interval([([0, 1], [1.0, 0.5])]), "1 curve"),
         (lambda: verdict((0.1, -0.1), "below"), "low > high"),
         (lambda: verdict((-0.1, 0.1), "better"), "claim must be one of"),
+        (lambda: item_mean_interval([]), "items must be a non-empty 1-D array"),
+        (lambda: item_improvement([[0.1]], [0.2]), "a must be a non-empty 1-D array"),
     ],
 )
 def test_bad_input_raises_one_line(call, message):
     with pytest.raises(ValueError, match=message) as caught:
         call()
     assert "\n" not in str(caught.value)
+
+
+# --- one run per group, combined claims, learning-speed comparisons ----------------------------------------
+
+
+def test_one_run_each_resamples_the_items_alone():
+    base = np.linspace(0.5, 1.5, 40)  # one run's 40 frames
+    same = item_difference_interval(base, base, paired=True)
+    assert (same.diff, same.low, same.high) == (0.0, 0.0, 0.0)  # the same frames, the same scores: no spread
+    shifted = item_difference_interval(base - 0.1, base, paired=True)  # better by 0.1 on every frame
+    assert shifted.low == pytest.approx(-0.1) and shifted.high == pytest.approx(-0.1)
+    # unpaired, the frames' own spread (0.29) enters: about 1.96 sqrt(2) 0.29 / sqrt(40) = 0.13 either side
+    apart = item_difference_interval(base - 0.1, base)
+    assert apart.low < -0.1 - 0.08 and apart.high > -0.1 + 0.08 and (apart.n_a, apart.n_b) == (1, 1)
+    assert item_mean_interval(base).low < 1.0 < item_mean_interval(base).high
+    # above exact_items the paired means come from their bivariate normal limit: about the same width
+    rng = np.random.default_rng(0)
+    a, noise = rng.normal(1.0, 0.3, 500), rng.normal(0.0, 0.05, 500)
+    exact = item_difference_interval(a + noise, a, paired=True, n_resamples=4_000)
+    normal = item_difference_interval(a + noise, a, paired=True, n_resamples=4_000, exact_items=100)
+    assert normal.high - normal.low == pytest.approx(exact.high - exact.low, rel=0.1)
+    assert exact.high - exact.low == pytest.approx(2 * 1.96 * 0.05 / math.sqrt(500), rel=0.15)
+    with pytest.raises(GazeattnError, match="paired runs need one item each"):
+        item_difference_interval(base, base[:10], paired=True)
+
+
+def test_group_mean_interval_takes_seeds_or_one_run():
+    assert group_mean_interval([[1.0, 2.0, 3.0]]) == item_mean_interval([1.0, 2.0, 3.0])
+    assert group_mean_interval(DUAL) == mean_interval(DUAL)
+
+
+def test_item_improvement_counted_by_hand():
+    # paired: 1 < 2 wins, 2 = 2 half, 3 > 1 loses -> 1.5 / 3
+    assert item_improvement([1, 2, 3], [2, 2, 1], paired=True) == 0.5
+    assert item_improvement([1, 2, 3], [2, 2, 1], paired=True, higher_is_better=True) == 0.5
+    # all pairs, as probability_of_improvement over runs: (4 + 1/2) / 6
+    assert item_improvement([1, 2, 3], [2, 4]) == 0.75 == probability_of_improvement([1, 2, 3], [2, 4])
+    assert item_improvement([1, 2, 3], [2, 4], higher_is_better=True) == 0.25
+
+
+def test_compare_one_run_each_is_over_items():
+    frames = np.linspace(0.5, 1.5, 40)
+    win = compare("ib vs plain", [frames - 0.1], [frames], paired=True, items="test frames")
+    assert (win.level, win.n_a, win.verdict, win.prob_improvement) == ("items", 40, "supported", 1.0)
+    assert win.to_decide() == "supported at 40 test frames per group"
+    tie = compare("ib vs plain", [frames], [frames], paired=True, items="test frames")
+    assert (tie.verdict, tie.prob_improvement) == ("undecided at this size", 0.5)
+    assert tie.seeds_needed() is None and "more test frames narrow the interval" in tie.to_decide()
+    cc = compare("cc", [frames - 0.1], [frames], claim="above", higher_is_better=True, paired=True)
+    assert (cc.verdict, cc.prob_improvement) == ("contradicted", 0.0)
+    two = compare("dual vs raw", [[v] * 3 for v in DUAL], [[v] * 3 for v in RAW])
+    assert (two.level, two.n_a, two.unit) == ("two-level", 5, "seeds")
+    assert compare("dual vs raw", DUAL, RAW).level == "seeds"
+    with pytest.raises(GazeattnError, match="paired: only for one run per group"):
+        compare("x", DUAL, RAW, paired=True)
+
+
+def test_comparison_seeds_to_decide_reads_its_own_claim():
+    # the tie of test_tie_is_undecided_with_poi_half, judged as "below": 0 sits on the boundary
+    tie = compare("soft vs raw", DUAL, DUAL[::-1])
+    assert tie.verdict == "undecided at this size" and tie.seeds_needed() is None
+    # a 10% claim reads the relative interval: -5% with an interval reaching below -10% would need more seeds
+    row = Comparison("soft vs raw", 0.95, 1.0, -0.05, -0.05, -0.12, 0.02, -0.12, 0.02, 0.7, "undecided at this size",
+                     claim="no_gain", n_a=3, n_b=3)
+    assert row.seeds_needed() == seeds_needed(-0.05, (-0.12, 0.02), 3, "no_gain")
+    assert row.to_decide().startswith(f"about {row.seeds_needed()} seeds per group (now 3) would make it supported")
+    assert row.cell(relative=False, decimals=2) == "-0.05 [-0.12, +0.02]"
+
+
+def test_combine_needs_every_part():
+    s, c, u = "supported", "contradicted", "undecided at this size"
+    assert combine([s, s, s]) == s
+    assert combine([s, u, s]) == u
+    assert combine([s, u, c]) == c  # one significant loss refutes "best"
+    with pytest.raises(GazeattnError, match="at least one"):
+        combine([])
+    with pytest.raises(GazeattnError, match="not verdicts"):
+        combine(["holds"])
+
+
+FAST = [([0, 100, 200], [1.0, 0.3, 0.2]), ([0, 100, 200], [1.0, 0.32, 0.2]), ([0, 100, 200], [1.0, 0.28, 0.2])]
+SLOW = [([0, 100, 200], [1.0, 0.7, 0.3]), ([0, 100, 200], [1.0, 0.72, 0.3]), ([0, 100, 200], [1.0, 0.68, 0.3])]
+NEVER = [([0, 100, 200], [1.0, 0.9, 0.8])] * 3
+
+
+def test_steps_comparison_withholds_what_a_censored_seed_could_decide():
+    # FAST reaches 0.3 at 100, 116.7 and 97.2 (interpolated), SLOW at 200: sooner, supported
+    row = steps_comparison("fast vs slow", FAST, SLOW, 0.3)
+    assert row.mean_a == pytest.approx((100 + 100 + 100 / 6 + 70 / 0.72) / 3)
+    assert row.verdict == "supported" and -102.8 <= row.low < row.high <= -83.3
+    # NEVER counts at its last step (200, a lower bound of its steps): that only makes NEVER look faster, so
+    # "FAST sooner than NEVER" stands, and so does its mirror, "NEVER sooner" contradicted
+    assert steps_comparison("fast vs never", FAST, NEVER, 0.3).verdict == "supported"
+    assert steps_comparison("never vs fast", NEVER, FAST, 0.3).verdict == "contradicted"
+    # a censored a that looks sooner is withheld: LATE's bound 150 is below SLOWER's 300, but LATE never got there
+    late = [([0, 100, 150], [1.0, 0.95, 0.9])] * 3
+    slower = [([0, 100, 200, 300], [1.0, 0.7, 0.5, v]) for v in (0.3, 0.29, 0.28)]
+    bound = steps_comparison("late vs slower", late, slower, 0.3)
+    assert bound.high < 0 and bound.verdict == "undecided at this size"
+    assert steps_comparison("slower vs late", slower, late, 0.3, claim="above").verdict == "undecided at this size"
+    steps, censored = censored_steps(NEVER[:1] + FAST[:1], 0.3)
+    assert steps.tolist() == [200.0, 100.0] and censored.tolist() == [True, False]
+    with pytest.raises(GazeattnError, match="'below' \\(sooner\\) or 'above'"):
+        steps_comparison("x", FAST, SLOW, 0.3, claim="close")
+
+
+def test_area_comparison_over_seeds():
+    row = area_comparison("fast vs slow", FAST, SLOW)
+    # areas (0.65 + 0.25) / 2 = 0.45 against (0.85 + 0.5) / 2 = 0.675, each seed +-0.01
+    assert row.mean_a == pytest.approx(0.45) and row.mean_b == pytest.approx(0.675)
+    assert (row.verdict, row.prob_improvement) == ("supported", 1.0)

@@ -12,7 +12,8 @@ from gazeattn.cli import main
 from gazeattn.driving.agents import ExpertAgent
 from gazeattn.driving.runner import run_episodes
 from gazeattn.driving.suite import Condition, Suite
-from gazeattn.reports.table3 import summarise
+from gazeattn.reports.table3 import comparisons, intervals, summarise, write_table
+from gazeattn.stats import Estimate
 from gazeattn.synthetic.config import CilSpec
 from gazeattn.synthetic.infractions import INFRACTIONS
 
@@ -73,3 +74,46 @@ def test_the_experts_row_is_what_run_episode_measured(tmp_path, capsys):
     assert text == capsys.readouterr().out
     assert "| expert | 1 | 100 ± 0 |" in text and "| blind | 1 | 0 ± 0 |" in text
     assert main(["table3", f"--episodes=[{tmp_path / 'none'}]"]) == 2
+
+
+def _agent_lines(agent, successes):
+    """Four straight episodes per seed; seed k succeeds in successes[k] of them (completion 100 or 50)."""
+    return [line(agent, seed, "straight", "training", i < n, 100.0 if i < n else 50.0, 100.0)
+            for seed, n in enumerate(successes, 1) for i in range(4)]
+
+
+def test_intervals_and_each_agent_against_raw(tmp_path):
+    # raw succeeds in 2 of 4 episodes per seed; hard in all (a clear win), dual in none (a clear loss), soft as raw
+    lines = [*_agent_lines("raw", (2, 2, 2)), *_agent_lines("hard", (4, 4, 4)), *_agent_lines("dual", (0, 0, 0)),
+             *_agent_lines("soft", (2, 2, 2)), line("expert", None, "straight", "training", True, 100.0, 100.0)]
+    estimates = intervals(lines)
+    assert estimates["hard"]["success_rate"] == Estimate(100.0, 100.0, 100.0)
+    raw = estimates["raw"]["success_rate"]
+    # the seeds are alike: only the episodes, resampled within each seed, move raw's mean: 50 +- ~28
+    assert raw.value == 50.0 and 15.0 < raw.low < 35.0 and 65.0 < raw.high < 85.0
+    assert estimates["expert"]["driving_score"] == Estimate(1.0, 1.0, 1.0)  # one seed, one episode
+    versus = comparisons(lines)
+    assert set(versus) == {"hard", "dual", "soft"}  # the expert is a bound, raw the reference
+    win, loss, tie = (versus[a]["success_rate"] for a in ("hard", "dual", "soft"))
+    assert (win.diff, win.verdict, win.prob_improvement) == (50.0, "supported", 1.0)
+    assert (loss.diff, loss.verdict, loss.prob_improvement) == (-50.0, "contradicted", 0.0)
+    assert (tie.diff, tie.verdict, tie.prob_improvement) == (0.0, "undecided at this size", 0.5)
+    assert tie.low < 0 < tie.high and win.level == "two-level"
+    # driving score: completion 1 on success, 0.5 on failure; raw 0.75, hard 1.0
+    assert versus["hard"]["driving_score"].diff == pytest.approx(0.25)
+    text = write_table(lines, tmp_path / "t3.md")
+    assert "| hard | 3 | 12 | 100 [100, 100] | 1.00 [1.00, 1.00] | +50 [" in text
+    assert "| dual | 3 | 12 | 0 [0, 0] | 0.50 [0.50, 0.50] | -50 [" in text and "| 0.00 | contradicted |" in text
+    assert "| soft | 3 | 12 | 50 [" in text and "| 0.50 | undecided at this size |" in text
+    assert "| expert | 1 | 1 | 100 [100, 100] | 1.00 [1.00, 1.00] | — | — | — |" in text
+    with open(tmp_path / "t3.csv", newline="") as f:
+        rows = {r["agent"]: r for r in csv.DictReader(f)}
+    assert float(rows["hard"]["success_rate_vs_raw"]) == 50.0
+    assert rows["hard"]["success_rate_verdict_vs_raw"] == "supported"
+    assert float(rows["raw"]["success_rate_low"]) == raw.low and rows["raw"]["success_rate_vs_raw"] == ""
+    # one seed each: the episodes alone; one seed on one side only: no interval
+    one = comparisons([*_agent_lines("raw", (0,)), *_agent_lines("hard", (4,))])["hard"]["success_rate"]
+    assert (one.level, one.low, one.high, one.verdict) == ("items", 100.0, 100.0, "supported")
+    mixed = comparisons([*_agent_lines("raw", (2, 2)), *_agent_lines("hard", (4,))])["hard"]["success_rate"]
+    assert mixed == "no interval: 1 seed(s) of hard, 2 of raw"
+

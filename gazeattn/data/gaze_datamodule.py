@@ -203,6 +203,11 @@ class GazeDataModule(ResumableTraining, LightningDataModule):
         """Episode names of 'train', 'val' or 'test'."""
         return select_episodes(self.index, split, self.patterns[split])
 
+    def frame_ids(self, split: str) -> tuple[list[str], np.ndarray]:
+        """The split's target frames in its loader's order (the test's and val's; train is shuffled): the episodes'
+        names and (N, 2) int64 rows (index into the names, frame index in the episode)."""
+        return self.episodes(split), self._dataset(split).samples[:, :2].astype(np.int64)
+
     def _dataset(self, split: str) -> GazeClips:
         if split not in self.datasets:
             train = split == "train"

@@ -8,17 +8,22 @@ metrics (NSS, IG, AUC-Judd) also skip images without a fixated pixel, where they
 States are a float64 sum and an image count, both `dist_reduce_fx="sum"`, so they are exact under DDP.
 Their names carry the metric's name, so a MetricCollection never puts two different metrics into one
 compute group. compute() is NaN before any image was counted.
+`FrameScores` keeps each image's KLD and CC instead of their sums (what the tables' intervals resample).
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import Tensor
 from torchmetrics import Metric
+from torchmetrics.utilities import dim_zero_cat
 
 from gazeattn.metrics import functional as F
 
-__all__ = ["KLDivergence", "CorrelationCoefficient", "NSS", "Similarity", "InformationGain", "AUCJudd"]
+__all__ = [
+    "KLDivergence", "CorrelationCoefficient", "NSS", "Similarity", "InformationGain", "AUCJudd", "FrameScores",
+]
 
 
 class _ImageMean(Metric):
@@ -146,3 +151,38 @@ class AUCJudd(_ImageMean):
 
     def score(self, preds, target, fixations, baseline):
         return F.auc_judd(preds, fixations)
+
+
+class FrameScores(Metric):
+    """Each image's KLD and CC (float64, as `KLDivergence` and `CorrelationCoefficient` score it), with integer
+    labels per image (e.g. its position in the loader, its driving flag), gathered over processes: rank 0's
+    images, then rank 1's, ..."""
+
+    is_differentiable = False
+    full_state_update = False
+    scores = ("kld", "cc")
+
+    def __init__(self, labels: tuple[str, ...] = (), eps: float = F.EPS, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.eps = eps
+        self.labels = tuple(labels)
+        for name in (*self.scores, *self.labels):
+            self.add_state(name, default=[], dist_reduce_fx="cat")
+
+    def update(self, preds: Tensor, target: Tensor, **labels: Tensor) -> None:
+        """Add (B, H, W) predicted and ground-truth maps, and a (B,) integer tensor for each of the labels."""
+        if set(labels) != set(self.labels):
+            raise ValueError(f"labels: expected {sorted(self.labels)}, got {sorted(labels)}")
+        with torch.no_grad():
+            self.kld.append(F.kld(preds.detach(), target.detach(), self.eps).double().reshape(-1))
+            self.cc.append(F.cc(preds.detach(), target.detach()).double().reshape(-1))
+        for name, values in labels.items():
+            getattr(self, name).append(values.detach().long().reshape(-1))
+
+    def compute(self) -> dict[str, Tensor]:
+        """{kld, cc, *labels}: (N,) per image, in the order the images came."""
+        return {name: dim_zero_cat(getattr(self, name)) for name in (*self.scores, *self.labels)}
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """`compute()` as (N,) numpy arrays, N = 1 included (torchmetrics squeezes a one-element result to 0-d)."""
+        return {name: value.cpu().numpy().reshape(-1) for name, value in self.compute().items()}

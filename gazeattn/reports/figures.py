@@ -70,8 +70,8 @@ def figure_predictions(frames: Sequence[np.ndarray], predicted: Sequence[np.ndar
 
 def figure_curves(curves: Mapping[str, Sequence[Sequence[tuple[int, float]]]], path: str | Path,
                   ylabel: str, title: str = "", levels: Mapping[str, float] | None = None) -> Path:
-    """Figure 7: a metric against training steps, one line per agent (mean over seeds, band = +-1 std), and
-    `levels` (e.g. the image-blind predictor's) as dashed horizontal lines."""
+    """Figure 7: a metric against training steps, one line per agent (the mean over seeds; the band: the seeds'
+    range, min to max, at each step), and `levels` (e.g. the image-blind predictor's) as dashed horizontal lines."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     for name, runs in curves.items():
@@ -82,9 +82,8 @@ def figure_curves(curves: Mapping[str, Sequence[Sequence[tuple[int, float]]]], p
         if not common:
             continue
         values = np.array([[dict(r)[s] for s in common] for r in runs], dtype=np.float64)
-        mean, std = values.mean(axis=0), values.std(axis=0)
-        ax.plot(common, mean, marker="o", ms=3, label=f"{name} (n={len(runs)})")
-        ax.fill_between(common, mean - std, mean + std, alpha=0.2)
+        line, = ax.plot(common, values.mean(axis=0), marker="o", ms=3, label=f"{name} (n={len(runs)})")
+        ax.fill_between(common, values.min(axis=0), values.max(axis=0), alpha=0.2, color=line.get_color())
     for k, (name, value) in enumerate((levels or {}).items()):
         ax.axhline(value, ls="--", lw=1.2, color=("k", "0.45")[k % 2], label=name)
     ax.set_xlabel("training step")

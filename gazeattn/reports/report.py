@@ -1,11 +1,17 @@
-"""`gazeattn report`: Table I, Table II, Figures 4, 5 and 7 and (given a drive) Table III from the runs of a pipeline,
-in one Markdown file."""
+"""`gazeattn report`: the verdict on each of the paper's claims, Table I, Table II, the learning speed, Figures 4, 5
+and 7 and (given a drive) Table III from the runs of a pipeline, in one Markdown file.
+
+Every verdict comes from an interval of gazeattn.stats (the tables' comparisons), never from a point estimate:
+"supported", "contradicted" or "undecided at this size", with `seeds_to_decide`'s sentence for the undecided;
+a claim the runs cannot speak to (no dual_raw runs, say) is "not measured here". The report also states the CPU
+it was written on and each agent run's trainer precision: other hardware or precision gives other digits."""
 
 from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping, Sequence
+import platform
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import h5py
@@ -16,18 +22,22 @@ from gazeattn.data.sidecars import read_sidecar_row
 from gazeattn.driving.drive import EPISODES, VIDEOS
 from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
-from gazeattn.reports import figures, table3
+from gazeattn.reports import figures, learning, table1, table3
 from gazeattn.reports.blind import BLIND_AGENTS
-from gazeattn.reports.table1 import table1 as write_table1
 from gazeattn.reports.table2 import (
+    CONTROL,
+    Against,
     blind_fraction,
     blind_table_rows,
     collect,
+    comparisons,
+    seed_values,
     summarise,
     towns_of,
     write_table,
 )
-from gazeattn.runs import EXAMPLES, read_curve, read_table1_row, table1_row_file
+from gazeattn.runs import EXAMPLES, read_curve, run_precision
+from gazeattn.stats import UNDECIDED, Comparison, combine, group_mean_interval, verdict
 
 
 def _mask_example(cil_root: Path, split: str, frame: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -56,61 +66,120 @@ def _examples(run: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return f["frames"][()], f["predicted"][()], f["ground_truth"][()]
 
 
-def _fmt_change(new: float, old: float) -> str:
-    return "n/a" if not (old and math.isfinite(new) and math.isfinite(old)) else f"{100 * (new / old - 1):+.1f}%"
-
-
 CLEAR_WIN = 0.5  # an agent whose MAE is at most this fraction of the blind predictor's has learned from the frames
+NOT_MEASURED = "not measured here"
 
 
-def findings(gaze: dict[str, dict], agents: dict[str, dict], towns: dict[str, dict[str, dict]] | None = None) -> list[str]:
-    """The paper's claims, checked against the measured numbers (reported as measured, whatever they are);
-    `towns`: the agents' summaries per test town."""
+def _weakest(parts: Sequence[Comparison]) -> Comparison:
+    """The part that decides a combined verdict: a contradicted one, else the undecided one needing most seeds."""
+    against = [c for c in parts if c.verdict == "contradicted"]
+    if against:
+        return against[0]
+    open_ = [c for c in parts if c.verdict == UNDECIDED]
+    if open_:
+        return max(open_, key=lambda c: math.inf if c.seeds_needed() is None else c.seeds_needed())
+    return parts[0]
+
+
+def _claim(claim: str, parts: Sequence[Comparison], evidence: str,
+           cell: Callable[[Comparison], str] = Comparison.cell, unmeasured: str = "") -> list[str]:
+    """One row of the verdict table from the comparisons the claim is made of (`combine`d); `unmeasured`: the
+    parts that could not be compared (then all the others supported leave the claim undecided)."""
+    if not parts:
+        return [claim, NOT_MEASURED, evidence, "—"]
+    outcome = combine(c.verdict for c in parts)
+    weakest = _weakest(parts)
+    if len(parts) > 1:
+        counts = {v: sum(c.verdict == v for c in parts) for v in ("supported", "contradicted", UNDECIDED)}
+        evidence += (f" {len(parts)} comparisons: {counts['supported']} supported, {counts['contradicted']} "
+                     f"contradicted, {counts[UNDECIDED]} undecided")
+        if outcome != "supported":
+            evidence += f"; deciding: {weakest.name} {cell(weakest)} ({weakest.verdict})"
+        evidence += "."
+    decide = weakest.to_decide() if outcome == UNDECIDED else "—"
+    if unmeasured and outcome == "supported":
+        outcome, decide = UNDECIDED, f"the comparisons not made: {unmeasured}"
+    return [claim, outcome, evidence.strip(), decide]
+
+
+def verdict_rows(gaze: table1.Table1, versus: Mapping[str, Mapping[str, Against]],
+                 speed: learning.Learning) -> list[list[str]]:
+    """The verdict table: per claim of the paper [claim, verdict, evidence (the intervals), what would decide it]."""
+    rows = []
+    parts = [c for _, cells, _, _ in gaze.against for c in cells.values()]
+    models = ", ".join(name for name, *_ in gaze.against)
+    unscored = [str(r["model"]) for r, s in zip(gaze.rows, gaze.scores, strict=True) if s is None]
+    rows.append(_claim("IB best in Table I", parts,
+                       f"{gaze.reference} against {models}: D_KL below and CC above on all and on driving frames "
+                       "(intervals over test frames, one run per model)." if parts else
+                       f"no {gaze.reference} run with test_scores.npz and another model to compare", table1.cell,
+                       unmeasured=f"{', '.join(unscored)} (no test_scores.npz)" if unscored else ""))
+    ib = next((cells for name, cells, _, _ in gaze.driving if name == gaze.reference), {})
+    rows.append(_claim("driving frames easier than traffic frames", list(ib.values()),
+                       f"{gaze.reference}: " + "; ".join(f"{k.upper()} driving − traffic {table1.cell(c)}"
+                                                         for k, c in ib.items()) + "." if ib else
+                       f"no {gaze.reference} run with both driving and traffic test frames", table1.cell))
+
+    def offline(key: str, claim: str, paper: str) -> list[str]:
+        pair = versus.get(key)
+        if not pair or pair["mae"].comparison is None:
+            why = pair["mae"].reason if pair else "no such runs"
+            return [claim, NOT_MEASURED, f"{why} ({paper})", "—"]
+        mae, mse = pair["mae"], pair["mse"]
+        c = mae.comparison
+        evidence = (f"MAE {mae.cell()}, P(lower) {c.prob_improvement:.2f}; MSE {mse.cell()}; claim: {mae.claim_words} "
+                    f"({paper}).")
+        return _claim(claim, [c], evidence)
+
+    rows.append(offline("dual", "dual below raw (paper: -25.5% MAE)", "paper: MAE -25.5%, MSE -12.6%"))
+    judged, unmade = speed.parts(), speed.unmade()
+    rows.append(_claim("dual learns faster", judged,
+                       "area under the MAE curve and steps to raw's final MAE, dual against every other agent "
+                       "(intervals over seeds)." if judged else
+                       "fewer than 2 seeds' validation curves of dual or of the other agents",
+                       unmeasured=f"against {', '.join(unmade)} (fewer than 2 seeds' curves)" if unmade else ""))
+    rows.append(offline("hard", "hard close to raw", "paper: 0.0168 vs 0.0153"))
+    rows.append(offline("soft", "soft no gain", "paper: 0.0162 vs 0.0153"))
+    rows.append(offline(" vs ".join(CONTROL), "dual's gain survives dual_raw",
+                        "the same net with raw frames on both stacks; not in the paper"))
+    return rows
+
+
+def verdict_markdown(rows: Sequence[Sequence[str]]) -> str:
+    """The verdict table as Markdown."""
+    head = ["Claim", "Verdict", "Evidence (95% intervals)", "What would decide it"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def findings(agents: dict[str, dict], rows: Sequence[Mapping] = (),
+             towns: dict[str, dict[str, dict]] | None = None) -> list[str]:
+    """What else was measured: each agent against the image-blind floor (its MAE's interval against CLEAR_WIN
+    times the floor), and the MAE per test town; `rows`: Table II's rows (their test frames), `towns`: the
+    agents' summaries per test town."""
     lines = []
-    ib, plain, mean = gaze.get("Intention-Branched DR(eye)VE"), gaze.get("DR(eye)VE"), gaze.get("Mean fixation map")
-    for suffix, frames in (("", "all frames"), ("_driving", "driving frames")):
-        kld, cc = f"kld{suffix}", f"cc{suffix}"
-        for other, name, verb in ((plain, "plain DR(eye)VE", "the paper's ordering"), (mean, "the mean fixation map", "beating the mean map")):
-            if ib and other:
-                holds = ib[kld] < other[kld] and ib[cc] > other[cc]
-                lines.append(f"Intention-branched vs {name} ({frames}): KLD {ib[kld]:.3f} vs {other[kld]:.3f}, "
-                             f"CC {ib[cc]:.3f} vs {other[cc]:.3f}: {verb} {'holds' if holds else 'does not hold'}.")
-    if ib:
-        lines.append(f"Driving frames vs all frames (intention-branched): KLD {ib['kld_driving']:.3f} vs {ib['kld']:.3f}.")
-    raw, blind = agents.get("raw"), agents.get(BLIND_AGENTS[0])
+    blind = agents.get(BLIND_AGENTS[0])
     if blind:
-        learned = []
+        level = CLEAR_WIN * float(blind["mae_mean"])
         for name, a in agents.items():
             if name in BLIND_AGENTS:
                 continue
             fraction = blind_fraction(a, blind)
-            learned.append(fraction <= CLEAR_WIN)
-            lines.append(f"{name}: test MAE {a['mae_mean']:.4f}, {fraction:.2f}x the image-blind predictor's "
-                         f"({blind['mae_mean']:.4f}: the per-command mean of the training targets).")
-        if learned and not all(learned):
-            lines.append(f"Not every agent beats the image-blind predictor clearly (at most {CLEAR_WIN:g}x its MAE): "
-                         "where they do not, they learned little from the frames, and a comparison between agents "
-                         "measures noise, not attention.")
-    if raw:
-        for name, claim in (("dual", "below raw"), ("hard", "close to raw"), ("baseline", "far above raw"),
-                            ("soft", "close to raw")):
-            if name in agents:
-                a = agents[name]
-                lines.append(f"{name} vs raw test MAE: {a['mae_mean']:.4f} vs {raw['mae_mean']:.4f} "
-                             f"({_fmt_change(a['mae_mean'], raw['mae_mean'])}; MSE "
-                             f"{_fmt_change(a['mse_mean'], raw['mse_mean'])}); the paper finds it {claim}.")
+            line = (f"{name}: test MAE {a['mae_mean']:.4f}, {fraction:.2f}x the image-blind predictor's "
+                    f"({blind['mae_mean']:.4f}: the per-command mean of the training targets)")
+            values = seed_values(rows, name)  # each seed's test frames, else its row's MAE
+            if len(values) >= 2 or (len(values) == 1 and isinstance(values, list)):
+                e = group_mean_interval(values)
+                clear = verdict((e.low - level, e.high - level), "below")
+                line += (f"; 95% interval [{e.low:.4f}, {e.high:.4f}]: below {CLEAR_WIN:g}x the floor "
+                         f"({level:.4f}), {clear}")
+            lines.append(line + ".")
+        lines.append(f"An agent not clearly below {CLEAR_WIN:g}x the floor learned little from the frames; a "
+                     "comparison between such agents measures noise, not attention.")
     for town, per in (towns or {}).items():
         cells = ", ".join(f"{name} {e['mae_mean']:.4f}" for name, e in per.items())
         lines.append(f"Test MAE in {town} alone: {cells}.")
-    dual, control = agents.get("dual"), agents.get("dual_raw")
-    if raw and dual and control:
-        gain, spread = raw["mae_mean"] - dual["mae_mean"], max(dual["mae_std"], control["mae_std"])
-        survives = dual["mae_mean"] + spread < control["mae_mean"]
-        lines.append(f"Capacity control: dual {dual['mae_mean']:.4f} vs dual_raw (the same net, raw frames on both "
-                     f"stacks) {control['mae_mean']:.4f} vs raw {raw['mae_mean']:.4f}: the dual agent's "
-                     f"{'gain' if gain > 0 else 'difference'} over raw "
-                     f"{'survives' if survives else 'does not survive'} the control (beyond the seeds' spread "
-                     f"{spread:.4f}: {'yes' if survives else 'no'}).")
     return lines
 
 
@@ -131,18 +200,18 @@ def drive_findings(lines: Sequence[Mapping], table: Sequence[Mapping], offline: 
         out.append(f"The bounds: the expert succeeds in {expert['success_rate_mean']:.0f}% of its episodes, the "
                    f"image-blind agent in {blind['success_rate_mean']:.0f}%; an agent is only as good as where it "
                    "falls between them.")
-    trained = [n for n in rows if n not in ("expert", "blind")]
+    trained = [n for n in rows if n not in table3.BOUNDS]
     raw = rows.get("raw")
     if raw:
-        for name in trained:
-            if name != "raw":
-                e = rows[name]
-                spread = max(float(e["success_rate_std"]), float(raw["success_rate_std"]))
-                gap = float(e["success_rate_mean"]) - float(raw["success_rate_mean"])
-                verdict = ("within the seeds' spread" if abs(gap) <= spread else
-                           ("better than raw" if gap > 0 else "worse than raw"))
-                out.append(f"{name} vs raw in closed loop: success {e['success_rate_mean']:.0f}% vs "
-                           f"{raw['success_rate_mean']:.0f}% ({gap:+.0f} points, spread {spread:.0f}): {verdict}.")
+        for name, versus in table3.comparisons(lines).items():
+            success, score = versus["success_rate"], versus["driving_score"]
+            if isinstance(success, str) or isinstance(score, str):
+                out.append(f"{name} vs raw in closed loop: success {rows[name]['success_rate_mean']:.0f}% vs "
+                           f"{raw['success_rate_mean']:.0f}% ({success if isinstance(success, str) else score}).")
+                continue
+            out.append(f"{name} vs raw in closed loop: success {success.mean_a:.0f}% vs {success.mean_b:.0f}% "
+                       f"({success.cell(relative=False, decimals=0)} points), better than raw: {success.verdict}; "
+                       f"driving score {score.cell(relative=False, decimals=2)}, better than raw: {score.verdict}.")
     both = [n for n in trained if n in offline]
     if len(both) > 1:
         by_mae = sorted(both, key=lambda n: float(offline[n]["mae_mean"]))
@@ -150,8 +219,10 @@ def drive_findings(lines: Sequence[Mapping], table: Sequence[Mapping], offline: 
                                                  -float(rows[n]["driving_score_mean"])))
         agree = by_mae[0] == by_driving[0]
         out.append(f"Offline order (test MAE, best first): {', '.join(by_mae)}; closed-loop order (success, then "
-                   f"driving score): {', '.join(by_driving)}. The offline best is {'also' if agree else 'not'} the "
-                   f"best driver{'' if agree else ': offline error is a weak predictor of driving (Codevilla et al. 2018)'}.")
+                   f"driving score): {', '.join(by_driving)}. These are orders of the means, not verdicts (the "
+                   f"intervals above say which differences are more than chance): by the means the offline best is "
+                   f"{'also' if agree else 'not'} the best driver"
+                   f"{'' if agree else ' (offline error is a weak predictor of driving, Codevilla et al. 2018)'}.")
         if all(float(rows[n]["success_rate_mean"]) == 0 for n in both):
             out.append("No trained agent reaches a goal: the closed loop ranks them by route completion and "
                        "infractions alone, and says little about attention yet.")
@@ -178,6 +249,36 @@ def _drive_section(drive: Path, out: Path, offline: Mapping[str, Mapping]) -> li
     ]
 
 
+def cpu_model() -> str:
+    """This machine's CPU model ("model name" of /proc/cpuinfo, else platform.processor())."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
+def _machine_section(logs: Path, agents: Sequence[str], seeds: Sequence[int], agent_run: str) -> list[str]:
+    """Where the digits come from: this machine's CPU and each agent run's trainer precision (its config.yaml)."""
+    used: dict[str, dict[str, list[str]]] = {}
+    for a in agents:
+        for s in seeds:
+            precision = run_precision(logs / agent_run.format(agent=a, seed=s)) or "not recorded"
+            used.setdefault(precision, {}).setdefault(a, []).append(str(s))
+    runs = {p: ", ".join(f"{a} seeds {' '.join(s)}" for a, s in by.items()) for p, by in used.items()}
+    precisions = "; ".join(f"{p} for {r}" for p, r in sorted(runs.items()))
+    return [
+        "## Where these digits come from", "",
+        f"This report was written on a CPU {cpu_model()}. The agents' trainer precision (each run's config.yaml, "
+        f"where gazeattn.precision put bf16-mixed if the device computes bf16 natively, else 32-true): {precisions}. "
+        "Another CPU (other kernels, another thread count) or another precision gives other digits, and near a "
+        "boundary another verdict. A claim whose verdict would differ between precisions cannot be checked within "
+        "one run, so the precision is stated here, not varied.",
+    ]
+
+
 def report(
     gaze_runs: list[str],
     agents: list[str],
@@ -194,7 +295,8 @@ def report(
     drive_run: str | None = None,
     notes: str = "",
 ) -> Path:
-    """Write `<out>/report.md` with Table I, Table II (mean/std over seeds) and Figures 4, 5 and 7 as PNGs.
+    """Write `<out>/report.md`: the verdict on each of the paper's claims, Table I, Table II (mean/std over seeds,
+    intervals against raw), the learning speed, Figures 4, 5 and 7 as PNGs, and (given a drive) Table III.
 
     Args:
         gaze_runs: gaze run folders under `logs`, in Table I order.
@@ -215,23 +317,24 @@ def report(
     """
     logs, out, cil_root = Path(logs), Path(out), Path(cil_root)
     out.mkdir(parents=True, exist_ok=True)
-    table1_md = write_table1([logs / r for r in gaze_runs], out / "table1.md")
-    gaze = {}
-    for r in gaze_runs:
-        row = read_table1_row(table1_row_file(logs / r))
-        gaze[str(row["model"])] = row
+    gaze = table1.build([logs / r for r in gaze_runs])
+    table1_md = table1.write(gaze, out / "table1.md")
     runs = [logs / agent_run.format(agent=a, seed=s) for a in agents for s in seeds]
     rows = collect(runs) + blind_table_rows(cil_root, speed_factor)
-    table2_md = write_table(rows, out / "table2.md")
+    versus = comparisons(rows)
+    table2_md = write_table(rows, out / "table2.md", versus)
     summary = {str(e["agent"]): e for e in summarise(rows)}
     per_town = {t: {str(e["agent"]): e for e in summarise(rows, t)} for t in towns_of(rows)}
 
     blind = summary[BLIND_AGENTS[0]]
+    curves = {}
     for column, name in (("mae", "fig7_test_mae.png"), ("mse", "fig7_test_mse.png")):
-        curves = {a: [read_curve(logs / agent_run.format(agent=a, seed=s), column) for s in seeds] for a in agents}
-        figures.figure_curves(curves, out / name, ylabel=f"test task-weighted {column.upper()}",
-                              title=f"Test {column.upper()} during training (mean ± std over seeds)",
+        curves[column] = {a: [read_curve(logs / agent_run.format(agent=a, seed=s), column) for s in seeds]
+                          for a in agents}
+        figures.figure_curves(curves[column], out / name, ylabel=f"test task-weighted {column.upper()}",
+                              title=f"Test {column.upper()} during training (mean over seeds; band: min to max)",
                               levels={"image-blind (per-command mean)": float(blind[f"{column}_mean"])})
+    speed = learning.build(curves["mae"], float(blind["mae_mean"]))
     image, attention, mean_map = _mask_example(cil_root, mask_split, mask_frame)
     figures.figure_masks(image, attention, mean_map, lam, out / "fig4_masks.png")
     frames, predicted, truth = _examples(logs / examples_run)
@@ -240,18 +343,26 @@ def report(
     text = [
         "# gazeattn report", "",
         "Reproduction of Makrigiorgos et al. on the data the pipeline was given (the demo: the synthetic world).", "",
+        "## The paper's claims: verdicts", "",
+        "Each verdict is read off a 95% interval (gazeattn.stats; the rules: supported when the whole interval lies "
+        "on the claim's side, contradicted when it lies wholly on the other, else undecided at this size), never off "
+        "a point estimate; a claim of several comparisons is supported only if all are, contradicted if any is. "
+        "The intervals are in the tables below.", "",
+        verdict_markdown(verdict_rows(gaze, versus, speed)), "",
+        *_machine_section(logs, agents, seeds, agent_run), "",
         "## Table I: gaze prediction", "", table1_md, "",
         "## Table II: driving agents (offline, test set)", "",
         "blind_mean predicts the mean training target of each command without looking at a frame; blind_speed "
         "the same with the speed output copied from the speed input. An agent that does not clearly beat them "
         "has not learned from the images, and comparing such agents says nothing about attention.", "",
         table2_md, "",
-        "## What the paper claims, against what was measured", "",
-        *[f"- {line}" for line in findings(gaze, summary, per_town)], "",
+        "## Learning speed (Figure 7's curves)", "", learning.markdown(speed), "",
+        "## Also measured", "",
+        *[f"- {line}" for line in findings(summary, rows, per_town)], "",
         *(_drive_section(logs / drive_run, out, summary) if drive_run else []),
         "## Figures", "",
-        "Figure 7: test MAE of the agents during training (mean ± std over seeds); dashed: the image-blind "
-        "predictor", "",
+        "Figure 7: test MAE of the agents during training (the line: the mean over seeds; the band: the seeds' "
+        "range, min to max, at each validation); dashed: the image-blind predictor", "",
         "![Figure 7](fig7_test_mae.png)", "", "![Figure 7, MSE](fig7_test_mse.png)", "",
         f"Figure 4: one driving frame raw, soft (lambda {lam:g}), hard and baseline masked", "",
         "![Figure 4](fig4_masks.png)", "",

@@ -6,6 +6,12 @@ completion x infraction penalty, averaged: `gazeattn.driving.scores`). Km per in
 km driven / infractions, pooled over the agent's seeds (a seed without an infraction of a kind has an infinite
 figure, whose mean would say nothing); ∞ where none happened. The expert's row comes first, the image-blind
 agent's last, the trained agents between them in Table II's order.
+
+A third table gives each agent's success rate and driving score with a 95% interval (gazeattn.stats,
+two-level: seeds, then each seed's episodes; an agent of one seed, as the expert and the blind agent: its
+episodes alone), and each trained agent against raw: the difference in points (success) and in score, its
+interval, the probability of improvement over seeds and the verdict on "better than raw" (claim "above",
+higher is better). The expert and the image-blind agent are the bounds, not compared.
 """
 
 from __future__ import annotations
@@ -21,15 +27,21 @@ from gazeattn.driving.drive import EPISODES, read_episodes
 from gazeattn.driving.scores import driving_score
 from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
-from gazeattn.reports.table2 import AGENT_ORDER
+from gazeattn.reports.table2 import AGENT_ORDER, REFERENCE
+from gazeattn.stats import Comparison, Estimate, compare, group_mean_interval
 from gazeattn.synthetic.goals import TASKS
 from gazeattn.synthetic.infractions import INFRACTIONS
 
-__all__ = ["collect", "cells_of", "summarise", "markdown", "write_table", "table3"]
+__all__ = ["collect", "cells_of", "summarise", "episode_items", "intervals", "comparisons", "markdown", "write_table",
+           "table3"]
 
 ORDER = ("expert", *(a for a in AGENT_ORDER if not a.startswith("blind")))  # then others by name, then blind
 CONDITION_ORDER = ("training", "new_weather", "new_town", "new_town_weather")
 SEED_METRICS = ("success_rate", "route_completion", "driving_score")
+BOUNDS = ("expert", "blind")  # not agents under test: never compared with raw
+# the metrics with intervals: (name, label, the episode's value)
+EPISODE_METRICS = (("success_rate", "success (%)", lambda r: 100.0 * float(r["success"])),
+                   ("driving_score", "driving score", driving_score))
 
 
 def collect(episodes: Sequence[str | Path]) -> list[dict]:
@@ -106,6 +118,74 @@ def summarise(lines: Sequence[Mapping]) -> list[dict[str, object]]:
     return table
 
 
+def episode_items(lines: Sequence[Mapping], agent: str, metric: str) -> list[np.ndarray]:
+    """An agent's per-episode values of `metric` (success_rate: 0 or 100; driving_score), one array per seed."""
+    value = dict((m, f) for m, _, f in EPISODE_METRICS)[metric]
+    seeds: dict[object, list[float]] = {}
+    for r in lines:
+        if r["agent"] == agent:
+            seeds.setdefault(r.get("agent_seed"), []).append(value(r))
+    return [np.array(seeds[s]) for s in sorted(seeds, key=lambda s: (s is None, str(s)))]
+
+
+def intervals(lines: Sequence[Mapping]) -> dict[str, dict[str, Estimate]]:
+    """Per agent, the mean of each of EPISODE_METRICS over seeds with its 95% interval (two-level, or the episodes
+    of a one-seed agent alone)."""
+    agents = sorted({str(r["agent"]) for r in lines}, key=_agent_rank)
+    return {a: {m: group_mean_interval(episode_items(lines, a, m)) for m, _, _ in EPISODE_METRICS} for a in agents}
+
+
+def comparisons(lines: Sequence[Mapping]) -> dict[str, dict[str, Comparison | str]]:
+    """Each trained agent against raw on EPISODE_METRICS, "better than raw" (above): a Comparison, or why none
+    (one seed on one side only)."""
+    agents = sorted({str(r["agent"]) for r in lines}, key=_agent_rank)
+    if REFERENCE not in agents:
+        return {}
+    out: dict[str, dict[str, Comparison | str]] = {}
+    for agent in agents:
+        if agent == REFERENCE or agent in BOUNDS:
+            continue
+        out[agent] = {}
+        for metric, _, _ in EPISODE_METRICS:
+            a, b = episode_items(lines, agent, metric), episode_items(lines, REFERENCE, metric)
+            if (len(a) == 1) != (len(b) == 1):
+                out[agent][metric] = f"no interval: {len(a)} seed(s) of {agent}, {len(b)} of raw"
+                continue
+            out[agent][metric] = compare(f"{agent} vs raw {metric}", a, b, claim="above", higher_is_better=True,
+                                         items="episodes")
+    return out
+
+
+def _interval_cell(e: Estimate, digits: int) -> str:
+    return f"{e.value:.{digits}f} [{e.low:.{digits}f}, {e.high:.{digits}f}]"
+
+
+def _versus_cells(c: Comparison | str | None, digits: int) -> list[str]:
+    if c is None:
+        return ["—"] * 3
+    if isinstance(c, str):
+        return [c, "n/a", "n/a"]
+    poi = f"{c.prob_improvement:.2f}" + (" (episodes)" if c.level == "items" else "")
+    return [c.cell(relative=False, decimals=digits), poi, c.verdict]
+
+
+def interval_markdown(table: Sequence[Mapping], estimates: Mapping[str, Mapping[str, Estimate]],
+                      versus: Mapping[str, Mapping[str, Comparison | str]]) -> str:
+    """The third table: success and driving score with 95% intervals, each trained agent against raw."""
+    head = ["Agent", "seeds", "episodes", "success (%) [95%]", "driving score [95%]", "success vs raw (points)",
+            "P(success > raw)", "better than raw (success)", "driving score vs raw", "P(score > raw)",
+            "better than raw (score)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for e in table:
+        agent = str(e["agent"])
+        mine = versus.get(agent, {})
+        cells = [agent, str(e["seeds"]), str(e["episodes"]), _interval_cell(estimates[agent]["success_rate"], 0),
+                 _interval_cell(estimates[agent]["driving_score"], 2),
+                 *_versus_cells(mine.get("success_rate"), 0), *_versus_cells(mine.get("driving_score"), 2)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _pm(entry: Mapping, metric: str, digits: int) -> str:
     mean, std = float(entry[f"{metric}_mean"]), float(entry[f"{metric}_std"])
     return "n/a" if math.isnan(mean) else f"{mean:.{digits}f} ± {std:.{digits}f}"
@@ -134,20 +214,44 @@ def markdown(table: Sequence[Mapping], cells: Sequence[tuple[str, str]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+INTERVAL_NOTE = (
+    "Success rate and driving score with 95% intervals (percentile bootstrap, 10,000 resamples; two-level: seeds, "
+    "then each seed's episodes; a one-seed agent: its episodes alone, which hold no seed-to-seed spread), and each "
+    "trained agent against raw: the difference of means and its interval, P(improvement) over seeds (over episodes "
+    "where each side has one seed), and the verdict on \"better than raw\" (gazeattn.stats.verdicts, claim above). "
+    "The expert and the image-blind agent are the bounds, not compared."
+)
+
+
 def write_table(lines: Sequence[Mapping], out: str | Path) -> str:
-    """Write Table III of the episodes as `out` (Markdown) and its CSV beside it (atomically); the Markdown."""
+    """Write Table III of the episodes as `out` (Markdown: the two tables of mean ± std, then the intervals and
+    the comparisons against raw) and its CSV beside it (atomically); the Markdown."""
     table, cells = summarise(lines), cells_of(lines)
+    estimates, versus = intervals(lines), comparisons(lines)
     text = ("Table III: closed-loop driving, CoRL2017 suite in the synthetic world (mean ± std over seeds)\n\n"
-            + markdown(table, cells))
+            + markdown(table, cells) + "\n" + INTERVAL_NOTE + "\n\n" + interval_markdown(table, estimates, versus))
     out = Path(out)
     with atomic_path(out) as tmp:
         tmp.write_text(text)
-    fields = list(table[0])
+    rows = [{**e, **_csv_intervals(estimates[str(e["agent"])], versus.get(str(e["agent"]), {}))} for e in table]
     with atomic_path(out.with_suffix(".csv")) as tmp, open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=fields)
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
-        writer.writerows(table)
+        writer.writerows(rows)
     return text
+
+
+def _csv_intervals(estimates: Mapping[str, Estimate], versus: Mapping[str, Comparison | str]) -> dict[str, object]:
+    """The CSV's interval columns: each metric's 95% bounds, and against raw its difference, bounds and verdict."""
+    out: dict[str, object] = {}
+    for metric, _, _ in EPISODE_METRICS:
+        out[f"{metric}_low"], out[f"{metric}_high"] = estimates[metric].low, estimates[metric].high
+        c = versus.get(metric)
+        known = isinstance(c, Comparison)
+        out.update({f"{metric}_vs_raw": c.diff if known else "", f"{metric}_vs_raw_low": c.low if known else "",
+                    f"{metric}_vs_raw_high": c.high if known else "",
+                    f"{metric}_verdict_vs_raw": c.verdict if known else ""})
+    return out
 
 
 def table3(episodes: list[Path] | None = None, out: Path = Path("reports/table3.md")) -> str:

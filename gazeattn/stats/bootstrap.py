@@ -17,6 +17,12 @@ per-seed scalars. Any bootstrap is narrow at few seeds: at 5 seeds per group of 
 percentile interval of a difference is about 0.74 times Welch's t interval and covers about 87%, not 95%
 (300 simulated pairs), so a verdict at that size leans towards deciding.
 
+One run per group (a single seed each, e.g. the demo's one run of each gaze model) has no seed level:
+`item_mean_interval` and `item_difference_interval` resample its items alone, so their intervals hold the
+items' noise only, not the seeds'. With `paired` the two runs scored the same items (the same test frames):
+item i of a and of b are drawn together, above `exact_items` from the bivariate normal limit of the two
+means. Two-level functions refuse one seed, so this narrower interval is only ever asked for by name.
+
 The relative difference (mean_a - mean_b) / mean_b is defined when b's values are non-negative, each of
 b's seeds has a positive mean (as errors do) and no resample of b has mean 0; otherwise its fields are
 NaN. Results are reproducible: `seed` fixes the Generator (both groups draw from it, a first).
@@ -32,9 +38,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from gazeattn.errors import GazeattnError
-from gazeattn.stats.samples import Runs, is_hierarchical, seed_items, seed_scalars
+from gazeattn.stats.samples import Runs, finite, is_hierarchical, seed_items, seed_scalars
 
-__all__ = ["Estimate", "DifferenceInterval", "mean_interval", "difference_interval", "two_level_means"]
+__all__ = [
+    "Estimate",
+    "DifferenceInterval",
+    "mean_interval",
+    "difference_interval",
+    "two_level_means",
+    "item_mean_interval",
+    "item_difference_interval",
+    "group_mean_interval",
+]
 
 METHODS = ("percentile", "BCa", "basic")
 EXACT_ITEMS = 2_000
@@ -191,3 +206,74 @@ def difference_interval(
         float(mean_a), float(mean_b), float(mean_a - mean_b), float(rel_diff),
         low, high, float(rel_low), float(rel_high), n_a, n_b,
     )
+
+
+def one_run_items(values: object, name: str) -> np.ndarray:
+    """(N,) items of one run, N >= 1, finite."""
+    items = finite(values, name)
+    if items.ndim != 1 or items.size == 0:
+        raise GazeattnError(f"{name} must be a non-empty 1-D array of one run's items, got shape {items.shape}")
+    return items
+
+
+def _paired_means(
+    a: np.ndarray, b: np.ndarray, draws: int, rng: np.random.Generator, exact_items: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(draws,) means of a and of b over the same resampled items: exact up to exact_items, else the normal limit."""
+    n = a.size
+    if n > exact_items:
+        cov = np.cov(np.stack([a, b]), bias=True) / n
+        means = rng.multivariate_normal([a.mean(), b.mean()], cov, size=draws, check_valid="ignore")
+        return means[:, 0], means[:, 1]
+    means_a, means_b = np.empty(draws), np.empty(draws)
+    rows = max(1, _CHUNK // n)
+    for start in range(0, draws, rows):
+        stop = min(start + rows, draws)
+        index = rng.integers(0, n, size=(stop - start, n))
+        means_a[start:stop], means_b[start:stop] = a[index].mean(axis=1), b[index].mean(axis=1)
+    return means_a, means_b
+
+
+def item_mean_interval(
+    items: object, *, confidence: float = 0.95, n_resamples: int = 10_000, seed: int = 0,
+    exact_items: int = EXACT_ITEMS,
+) -> Estimate:
+    """Mean of one run's items (frames, episodes) with the percentile interval of resampling the items alone."""
+    check_options(confidence, n_resamples, "percentile", hierarchical=True)
+    x = one_run_items(items, "items")
+    resampled = _item_means(x, n_resamples, np.random.default_rng(seed), exact_items)
+    return Estimate(float(x.mean()), *percentile_interval(resampled, confidence))
+
+
+def item_difference_interval(
+    a: object, b: object, *, paired: bool = False, confidence: float = 0.95, n_resamples: int = 10_000,
+    seed: int = 0, exact_items: int = EXACT_ITEMS,
+) -> DifferenceInterval:
+    """Interval of mean(a) - mean(b) and of its ratio to mean(b) for one run per group, over the items alone;
+    `paired`: a[i] and b[i] are the same item (one test frame scored by both), resampled together."""
+    check_options(confidence, n_resamples, "percentile", hierarchical=True)
+    x, y = one_run_items(a, "a"), one_run_items(b, "b")
+    rng = np.random.default_rng(seed)
+    if paired:
+        if x.size != y.size:
+            raise GazeattnError(f"paired runs need one item each for the same items, got {x.size} and {y.size}")
+        boot_a, boot_b = _paired_means(x, y, n_resamples, rng, exact_items)
+    else:
+        boot_a, boot_b = _item_means(x, n_resamples, rng, exact_items), _item_means(y, n_resamples, rng, exact_items)
+    positive = bool((y >= 0).all() and y.mean() > 0 and (boot_b > 0).all())
+    low, high = percentile_interval(boot_a - boot_b, confidence)
+    rel_low, rel_high = percentile_interval((boot_a - boot_b) / boot_b, confidence) if positive else (np.nan, np.nan)
+    mean_a, mean_b = float(x.mean()), float(y.mean())
+    rel_diff = (mean_a - mean_b) / mean_b if positive else np.nan
+    return DifferenceInterval(mean_a, mean_b, mean_a - mean_b, float(rel_diff), low, high, float(rel_low),
+                              float(rel_high), 1, 1)
+
+
+def group_mean_interval(
+    values: Runs, *, confidence: float = 0.95, n_resamples: int = 10_000, seed: int = 0, exact_items: int = EXACT_ITEMS,
+) -> Estimate:
+    """`mean_interval` (percentile) of a group of seeds, or `item_mean_interval` where the group is one run's items."""
+    options = {"confidence": confidence, "n_resamples": n_resamples, "seed": seed, "exact_items": exact_items}
+    if is_hierarchical(values, "values") and len(values) == 1:
+        return item_mean_interval(values[0], **options)
+    return mean_interval(values, **options)

@@ -9,11 +9,16 @@ A curve is one seed's validations: strictly increasing `steps` and the metric's 
 Over seeds (one curve each), `threshold_interval` and `area_interval` give the mean with its one-level
 bootstrap interval (`mean_interval`). When some seed never reaches the threshold the mean and the upper
 bound are inf, and the lower bound is the bootstrap's alpha/2 order statistic ("at least this many steps").
-To compare two agents' speed, give their per-seed values to `difference_interval`.
+To compare two agents' speed: `area_comparison` (`compare` over the seeds' areas) and `steps_comparison`
+(`compare` over the seeds' steps to a threshold, a seed that never reaches it counted at its last validation
+step: a lower bound of its steps, `censored_steps`). Such a bound can only make its group look faster, so a
+verdict it could have produced is withdrawn (undecided at this size): "a sooner" is not supported while some
+seed of a is censored, nor contradicted while some seed of b is (and the reverse for "above", a later).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 
@@ -22,9 +27,20 @@ from numpy.typing import ArrayLike
 
 from gazeattn.errors import GazeattnError
 from gazeattn.stats.bootstrap import Estimate, check_options, mean_interval
+from gazeattn.stats.comparison import Comparison, compare
 from gazeattn.stats.samples import finite
+from gazeattn.stats.verdicts import CONTRADICTED, SUPPORTED, UNDECIDED
 
-__all__ = ["Curve", "steps_to_threshold", "area_under_curve", "threshold_interval", "area_interval"]
+__all__ = [
+    "Curve",
+    "steps_to_threshold",
+    "area_under_curve",
+    "threshold_interval",
+    "area_interval",
+    "censored_steps",
+    "steps_comparison",
+    "area_comparison",
+]
 
 Curve = tuple[ArrayLike, ArrayLike]
 """One seed's validation curve: (steps, values), steps strictly increasing."""
@@ -92,3 +108,48 @@ def area_interval(
     _enough(curves)
     per_seed = np.array([area_under_curve(s, v) for s, v in curves])
     return mean_interval(per_seed, confidence=confidence, n_resamples=n_resamples, method=method, seed=seed)
+
+
+def censored_steps(
+    curves: Sequence[Curve], threshold: float, *, higher_is_better: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """(S,) steps to `threshold` per seed, a seed that never reaches it at its last validation step, and (S,) bool:
+    which seeds never reached it (their value is a lower bound)."""
+    steps = np.array([steps_to_threshold(s, v, threshold, higher_is_better=higher_is_better) for s, v in curves])
+    censored = ~np.isfinite(steps)
+    last = np.array([float(np.asarray(s, dtype=np.float64)[-1]) for s, _ in curves])
+    return np.where(censored, last, steps), censored
+
+
+def steps_comparison(
+    name: str, curves_a: Sequence[Curve], curves_b: Sequence[Curve], threshold: float, *, claim: str = "below",
+    higher_is_better: bool = False, **options,
+) -> Comparison:
+    """Whether a reaches `threshold` in fewer steps than b ("below") or in more ("above"), over seeds; a verdict
+    that a seed never reaching the threshold could have made is withdrawn; `higher_is_better`: the curves'."""
+    if claim not in ("below", "above"):
+        raise GazeattnError(f"steps_comparison judges 'below' (sooner) or 'above' (later), got {claim!r}")
+    _enough(curves_a)
+    _enough(curves_b)
+    a, censored_a = censored_steps(curves_a, threshold, higher_is_better=higher_is_better)
+    b, censored_b = censored_steps(curves_b, threshold, higher_is_better=higher_is_better)
+    row = compare(name, a, b, claim=claim, **options)  # fewer steps is better whatever the curves' direction
+    # a censored seed's true steps are more: a's flatter "a sooner", b's flatter "a later"
+    favours_sooner, favours_later = bool(censored_a.any()), bool(censored_b.any())
+    if claim == "below":
+        unsafe = {SUPPORTED: favours_sooner, CONTRADICTED: favours_later}
+    else:
+        unsafe = {SUPPORTED: favours_later, CONTRADICTED: favours_sooner}
+    if unsafe.get(row.verdict, False):
+        row = dataclasses.replace(row, verdict=UNDECIDED)
+    return row
+
+
+def area_comparison(
+    name: str, curves_a: Sequence[Curve], curves_b: Sequence[Curve], *, claim: str = "below", **options
+) -> Comparison:
+    """`compare` over the seeds' areas under the curve (mean value over training): "below" = a's is lower."""
+    _enough(curves_a)
+    _enough(curves_b)
+    areas = [np.array([area_under_curve(s, v) for s, v in curves]) for curves in (curves_a, curves_b)]
+    return compare(name, *areas, claim=claim, **options)

@@ -6,6 +6,10 @@ statistic of a over b divided by n * m, averaged over tasks, as rliable's `proba
 project's errors). Identical groups give exactly 1/2. Its interval is rliable's stratified bootstrap:
 within each task the runs of a and of b are resampled with replacement, independently, percentile method.
 Runs are seeds, given as (runs,) for one task or (runs, tasks); a and b may differ in runs, not in tasks.
+With one run per group there is nothing to count over runs: `item_improvement` counts over the runs' items
+instead, P(an item of a beats an item of b) over all n * m pairs (the same U statistic, by sorting), or, for
+`paired` runs scored on the same items, the share of items on which a beats b (ties 1/2). It answers a
+different question (a frame, not a run) and tables must name it so.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from gazeattn.errors import GazeattnError
 from gazeattn.stats.bootstrap import Estimate, check_options, percentile_interval
 from gazeattn.stats.samples import finite
 
-__all__ = ["probability_of_improvement", "improvement_interval"]
+__all__ = ["probability_of_improvement", "improvement_interval", "item_improvement"]
 
 _PAIRS = 2_000_000  # run pairs compared per chunk of resamples
 
@@ -74,3 +78,20 @@ def improvement_interval(
         resampled[start:stop] = _improvement(xs, ys, higher_is_better)
     value = float(_improvement(x[None], y[None], higher_is_better)[0])
     return Estimate(value, *percentile_interval(resampled, confidence))
+
+
+def item_improvement(a: ArrayLike, b: ArrayLike, *, paired: bool = False, higher_is_better: bool = False) -> float:
+    """P(an item of one run a beats an item of one run b), ties 1/2: over all item pairs, or item by item (paired)."""
+    x, y = finite(a, "a"), finite(b, "b")
+    for name, items in (("a", x), ("b", y)):
+        if items.ndim != 1 or items.size == 0:
+            raise GazeattnError(f"{name} must be a non-empty 1-D array of one run's items, got shape {items.shape}")
+    if paired:
+        if x.size != y.size:
+            raise GazeattnError(f"paired runs need one item each for the same items, got {x.size} and {y.size}")
+        better = x > y if higher_is_better else x < y
+        return float(np.mean(better + 0.5 * (x == y)))
+    ordered = np.sort(y)
+    below, up_to = np.searchsorted(ordered, x, "left"), np.searchsorted(ordered, x, "right")
+    wins = below if higher_is_better else y.size - up_to  # items of b that a's item is above (below)
+    return float((wins + 0.5 * (up_to - below)).sum() / (x.size * y.size))

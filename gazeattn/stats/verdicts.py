@@ -17,17 +17,25 @@ m (default 0.10, i.e. 10%); the sign claims read either interval (they agree in 
 Anything else is "undecided at this size", including an interval that touches a boundary (the
 inequalities are strict). "no_gain" is a non-superiority claim: a significant gain smaller than m still
 supports it. `seeds_to_decide` says how many seeds would decide an undecided claim if the estimate held,
-the interval's half-width shrinking as 1 / sqrt(seeds per group).
+the interval's half-width shrinking as 1 / sqrt(seeds per group) (`unit` names what is counted where an
+interval is over one run's items, e.g. "test frames").
+
+A claim made of several comparisons ("IB is best": below every other model, on each metric) takes
+`combine`: supported when every part is supported, contradicted when any part is contradicted (one
+significant loss refutes "best"), undecided at this size otherwise.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from typing import Literal
 
 from gazeattn.errors import GazeattnError
 
-__all__ = ["Claim", "CLAIMS", "MARGIN_CLAIMS", "VERDICTS", "verdict", "seeds_needed", "seeds_to_decide"]
+__all__ = [
+    "Claim", "CLAIMS", "MARGIN_CLAIMS", "VERDICTS", "verdict", "combine", "seeds_needed", "seeds_to_decide",
+]
 
 Claim = Literal["below", "above", "close", "no_gain"]
 CLAIMS: tuple[str, ...] = ("below", "above", "close", "no_gain")
@@ -67,6 +75,19 @@ def verdict(
     return SUPPORTED if supported else CONTRADICTED if contradicted else UNDECIDED
 
 
+def combine(verdicts: Iterable[str]) -> str:
+    """The verdict on a claim of several parts: supported if all are, contradicted if any is, else undecided."""
+    parts = list(verdicts)
+    if not parts:
+        raise GazeattnError("combine needs at least one verdict")
+    unknown = sorted(set(parts) - set(VERDICTS))
+    if unknown:
+        raise GazeattnError(f"not verdicts: {unknown}; each must be one of {VERDICTS}")
+    if CONTRADICTED in parts:
+        return CONTRADICTED
+    return SUPPORTED if all(p == SUPPORTED for p in parts) else UNDECIDED
+
+
 def _distance(estimate: float, claim: Claim, margin: float, higher_is_better: bool) -> float:
     """How far the estimate lies from the boundary that decides the claim."""
     if claim in ("below", "above"):
@@ -93,18 +114,18 @@ def seeds_needed(
 
 def seeds_to_decide(
     estimate: float, interval: tuple[float, float], n_seeds: int, claim: Claim, *, margin: float = 0.10,
-    higher_is_better: bool = False,
+    higher_is_better: bool = False, unit: str = "seeds",
 ) -> str:
-    """One sentence on what would decide the claim: the seeds per group, if the estimate held."""
+    """One sentence on what would decide the claim: the seeds (or other `unit`) per group, if the estimate held."""
     options = {"margin": margin, "higher_is_better": higher_is_better}
     now = verdict(interval, claim, **options)
     if now != UNDECIDED:
-        return f"{now} at {n_seeds} seeds per group"
+        return f"{now} at {n_seeds} {unit} per group"
     needed = seeds_needed(estimate, interval, n_seeds, claim, **options)
     if needed is None:
-        return "the estimate sits on the claim's boundary: more seeds narrow the interval but need not decide it"
+        return f"the estimate sits on the claim's boundary: more {unit} narrow the interval but need not decide it"
     leaning = verdict((estimate, estimate), claim, **options)
     return (
-        f"about {needed} seeds per group (now {n_seeds}) would make it {leaning}, "
-        "if the estimate holds and the interval narrows as 1/sqrt(seeds)"
+        f"about {needed} {unit} per group (now {n_seeds}) would make it {leaning}, "
+        f"if the estimate holds and the interval narrows as 1/sqrt({unit})"
     )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -15,12 +16,13 @@ from gazeattn.metrics.saliency import (
     NSS,
     AUCJudd,
     CorrelationCoefficient,
+    FrameScores,
     InformationGain,
     KLDivergence,
     Similarity,
 )
 from gazeattn.models.gaze_model import GazeModel
-from gazeattn.runs import write_table1_row
+from gazeattn.runs import write_table1_row, write_test_scores
 from gazeattn.tasks.base import BaseTask
 
 
@@ -31,12 +33,21 @@ class MeanMapSource(Protocol):
     def mean_map(self) -> np.ndarray: ...
 
 
+@runtime_checkable
+class FrameIdSource(Protocol):
+    """A DataModule that names each test frame: (episode names (E,), (N, 2) int (episode index, frame index))."""
+
+    def frame_ids(self, split: str) -> tuple[list[str], np.ndarray]: ...
+
+
 class SaliencyTask(BaseTask):
     """One LightningModule for every gaze model: Adam, KL (or the model's own `loss`), Table I metrics.
 
     Validation and test log KLD, CC, NSS, SIM and IG (against the DataModule's mean map G) on all frames
     (`val/kld`, ...) and on driving frames only (`val_driving/kld`, ...); the test adds AUC-Judd and writes
-    the model's Table I row to the run's log folder (`table1_row.csv`, `table1_row.md`).
+    the model's Table I row to the run's log folder (`table1_row.csv`, `table1_row.md`) and each test frame's
+    KLD and CC with its driving flag and command (`test_scores.npz`; with its episode and frame where the
+    DataModule names them, `frame_ids`), in the test loader's order (under DDP as AgentTask's test frames).
 
     Args:
         model: the gaze model, `forward(batch) -> {"full": (B, Hf, Wf), "crop": (B, h, w) optional}`.
@@ -77,6 +88,8 @@ class SaliencyTask(BaseTask):
             }
         )
         self.frames = nn.ModuleDict({"all": SumMetric(), "driving": SumMetric()})
+        self.test_scores = FrameScores(("position", "command", "driving"), eps=eps)
+        self.frames_seen = 0  # this process's test frames so far (their positions in the loader's order)
 
     @staticmethod
     def _metrics(eps: float, auc: bool) -> MetricCollection:
@@ -129,7 +142,28 @@ class SaliencyTask(BaseTask):
         if stage == "test":
             self.frames["all"].update(float(size))
             self.frames["driving"].update(batch["driving"].sum().float())
+            world = self.trainer.world_size if self._trainer is not None else 1
+            local = self.frames_seen + torch.arange(size, device=pred.device)
+            self.frames_seen += size
+            self.test_scores.update(pred, batch["target"], position=local * world + self.global_rank,
+                                    command=batch["command"], driving=batch["driving"])
         return {"full": pred}
+
+    def _test_scores(self) -> tuple[dict[str, np.ndarray], list[str]]:
+        """The test frames' {kld, cc, command, driving, and episode, frame where the DataModule names them},
+        gathered over ranks, in the loader's order, and the episodes' names; then reset."""
+        scores = self.test_scores.arrays()
+        self.test_scores.reset()
+        order = np.argsort(scores["position"], kind="stable")
+        scores = {k: v[order] for k, v in scores.items()}
+        position = scores.pop("position")
+        datamodule = self.trainer.datamodule if self._trainer is not None else None
+        if not isinstance(datamodule, FrameIdSource):
+            return scores, []
+        episodes, ids = datamodule.frame_ids("test")
+        if len(ids):  # DDP's padding repeats the first frames: position % N
+            scores["episode"], scores["frame"] = ids[position % len(ids)].T
+        return scores, list(episodes)
 
     def _log_metrics(self, stage: str) -> dict[str, float]:
         values: dict[str, float] = {}
@@ -147,6 +181,9 @@ class SaliencyTask(BaseTask):
     def on_validation_epoch_end(self) -> None:
         self._log_metrics("val")
 
+    def on_test_epoch_start(self) -> None:
+        self.frames_seen = 0
+
     def test_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> dict[str, torch.Tensor]:
         return self._evaluate("test", batch)
 
@@ -161,7 +198,13 @@ class SaliencyTask(BaseTask):
         row["driving_frames"] = int(self.frames["driving"].compute())
         for metric in self.frames.values():
             metric.reset()
-        self.write_run_file(lambda run: write_table1_row(run, row))
+        scores, episodes = self._test_scores()
+
+        def write(run: Path) -> None:
+            write_table1_row(run, row)
+            write_test_scores(run, scores, episodes)
+
+        self.write_run_file(write)
 
     def predict_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         """Batch dict -> (B, Hf, Wf) predicted maps."""
