@@ -4,6 +4,7 @@ VENV    ?= .venv
 TORCH   ?= torch==2.13.0
 BIN     := $(VENV)/bin
 DEMO_CONFIG ?= configs/demo/pipeline.yaml
+TEST_WORKERS ?= 2   # pytest-xdist workers of `make test` (the tests run one torch thread each)
 
 .PHONY: help install test demo bench lint clean
 
@@ -24,7 +25,7 @@ $(BIN)/gazeattn: pyproject.toml
 install: $(BIN)/gazeattn
 
 test: $(BIN)/gazeattn
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadgroup
 
 demo: $(BIN)/gazeattn
 	$(BIN)/gazeattn demo --config $(DEMO_CONFIG)

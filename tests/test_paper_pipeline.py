@@ -38,6 +38,7 @@ REPORT = ["--mask_frame", "3"]  # the frame of Figure 4: the tiny SeqVal has 6
 DRIVE = ["--tasks", "[straight]", "--conditions", "[training]", "--episodes", "1", "--max_steps", "1"]
 OVERRIDES = {"synth": SYNTH, "gaze_branches": GAZE, "gaze_fusion": GAZE, "gaze_intention": GAZE,
              "gaze_baselines": GAZE, "attention": PREDICT, "agents": AGENTS, "drive": DRIVE, "report": REPORT}
+pytestmark = pytest.mark.xdist_group("paper_pipeline")  # one worker: the pipeline continues the README's folder
 GAZE_RUNS = ("rgb_branch", "flow_branch", "fusion", "intention", "mean_map", "mlnet", "rmdn", "deepgaze")
 
 
