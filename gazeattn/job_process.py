@@ -47,8 +47,9 @@ def _cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def _job(argv: list[str], log: str, env: Mapping[str, str], cpu_out) -> None:
-    """In the child: take the job's environment and log file, adopt its cores and threads, run the command."""
+def _job(argv: list[str], log: str, env: Mapping[str, str], cwd: str | None, cpu_out) -> None:
+    """In the child: take the job's environment, folder and log file, adopt its cores and threads, run the
+    command."""
     from gazeattn.workers import PARENT_ENV
 
     os.environ.clear()
@@ -56,6 +57,8 @@ def _job(argv: list[str], log: str, env: Mapping[str, str], cpu_out) -> None:
     os.environ[PARENT_ENV] = str(os.getppid())  # the fork server: its death (it follows the pipeline's) is ours
     multiprocessing.set_start_method(None, force=True)  # the platform's default, as in a fresh process (loader
     # workers forked from here, not from another fork server that would import everything again)
+    if cwd is not None:
+        os.chdir(cwd)
     fd = os.open(log, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     sys.stdout.flush()
     sys.stderr.flush()
@@ -77,23 +80,49 @@ def _job(argv: list[str], log: str, env: Mapping[str, str], cpu_out) -> None:
     sys.exit(code)
 
 
-def run_job(argv: list[str], log: str, env: Mapping[str, str]) -> tuple[int, float]:
+class Job:
+    """A started `gazeattn <argv>` job process: `wait()` for its exit code, `kill()` it (SIGKILL)."""
+
+    def __init__(self, argv: list[str], log: str | os.PathLike, env: Mapping[str, str], cwd: str | None = None):
+        """env: the job's whole environment (gazeattn.workers.job_env); output appended to `log`."""
+        ctx = _server()
+        self._receive, send = ctx.Pipe(duplex=False)
+        self.process = ctx.Process(target=_job, args=(list(argv), str(log), dict(env), cwd, send))
+        self.process.start()
+        send.close()
+        self.pid = self.process.pid
+
+    def poll(self) -> int | None:
+        """The exit code once it has ended, else None."""
+        return self.process.exitcode
+
+    def wait(self, timeout: float | None = None) -> int | None:
+        """Wait (at most `timeout` s) and return the exit code (None: still running)."""
+        self.process.join(timeout)
+        return self.process.exitcode
+
+    def kill(self) -> None:
+        """SIGKILL it and wait for it."""
+        self.process.kill()
+        self.process.join()
+
+    def cpu_seconds(self) -> float:
+        """The CPU seconds it reported at its end (0 if it died before saying)."""
+        try:
+            return self._receive.recv() if self._receive.poll() else 0.0
+        except EOFError:  # killed before it could say
+            return 0.0
+
+
+def run_job(argv: list[str], log: str | os.PathLike, env: Mapping[str, str]) -> tuple[int, float]:
     """Run `gazeattn <argv>` as a forked job with environment `env` (gazeattn.workers.job_env), its output appended
     to `log`; (exit code, the CPU seconds of the job and its waited-for children; 0 if it died before saying)."""
-    ctx = _server()
-    receive, send = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_job, args=(list(argv), str(log), dict(env), send))
-    proc.start()
-    send.close()
+    job = Job(argv, log, env)
     try:
-        proc.join()
+        code = job.wait()
     except BaseException:
-        proc.kill()
-        proc.join()
+        job.kill()
         raise
-    try:
-        cpu = receive.recv() if receive.poll() else 0.0
-    except EOFError:  # killed before it could say
-        cpu = 0.0
-    receive.close()
-    return (1 if proc.exitcode is None else proc.exitcode), cpu
+    cpu = job.cpu_seconds()
+    job._receive.close()
+    return (1 if code is None else code), cpu

@@ -6,8 +6,6 @@ import csv
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -18,6 +16,8 @@ from gaze_data_helpers import write_dreyeve
 from lightning.pytorch import Callback
 
 from gazeattn.data.prepare import prepare
+from gazeattn.job_process import Job
+from gazeattn.workers import job_env
 
 ROOT = Path(__file__).resolve().parents[1]
 QUIET = ["--trainer.enable_progress_bar", "false", "--trainer.enable_model_summary", "false"]
@@ -28,6 +28,14 @@ def _env() -> dict[str, str]:
     so that its sums run in the same order and its numbers equal this process's."""
     threads = str(torch.get_num_threads())
     return {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT)]), "OMP_NUM_THREADS": threads}
+
+
+def gazeattn_job(command: str, args: list[str], log: Path) -> Job:
+    """`gazeattn <command> *args` as a process of its own, forked from the fork server the pipeline's jobs come
+    from (gazeattn.job_process: torch and Lightning imported once, not once per process), in the repository
+    root, with this process's one torch thread; its output in `log`."""
+    env = job_env(sorted(os.sched_getaffinity(0)), os.getpid(), threads=torch.get_num_threads())
+    return Job([command, *args], log, {**env, "PYTHONPATH": _env()["PYTHONPATH"]}, cwd=str(ROOT))
 
 
 def checkpoints(every: int) -> list[str]:
@@ -96,43 +104,40 @@ class Stall(Callback):
 
 
 def fit_and_kill(args: list[str], checkpoint: Path, timeout: float = 120.0) -> None:
-    """Run `gazeattn fit *args` in a subprocess stalled after the step of `checkpoint`, SIGKILL it once that exists."""
+    """Run `gazeattn fit *args` in a process of its own stalled after the step of `checkpoint`, SIGKILL it once
+    that exists."""
     step = int(checkpoint.stem.split("step=")[1])
-    env = _env()
     stall = ["--trainer.callbacks+=reliability_helpers.Stall", f"--trainer.callbacks.step={step}"]
-    proc = subprocess.Popen([sys.executable, "-m", "gazeattn", "fit", *args, *stall], cwd=ROOT, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
+    log = checkpoint.parent.parent.with_suffix(".fit.log")
+    checkpoint.parent.parent.parent.mkdir(parents=True, exist_ok=True)
+    job = gazeattn_job("fit", [*args, *stall], log)
     deadline = time.monotonic() + timeout
     try:
         while not checkpoint.is_file():
-            if proc.poll() is not None:
-                raise AssertionError(f"fit ended (rc {proc.returncode}) before {checkpoint.name}: "
-                                     f"{proc.stderr.read().decode()[-2000:]}")  # fmt: skip
+            if job.poll() is not None:
+                raise AssertionError(f"fit ended (rc {job.poll()}) before {checkpoint.name}: "
+                                     f"{log.read_text()[-2000:]}")  # fmt: skip
             if time.monotonic() > deadline:
                 raise AssertionError(f"no {checkpoint.name} after {timeout} s")
             time.sleep(0.1)
         time.sleep(0.5)  # the stall starts right after the checkpoint; give the file its last bytes
     finally:
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-        proc.stderr.close()
-    assert proc.returncode == -signal.SIGKILL
+        job.kill()
+    assert job.poll() == -signal.SIGKILL
 
 
 def run_and_kill(command: str, args: list[str], outputs: Path, pattern: str, timeout: float = 120.0) -> list[Path]:
-    """Run `gazeattn <command> *args` in a subprocess, SIGKILL it once a file matching `pattern` is under
+    """Run `gazeattn <command> *args` in a process of its own, SIGKILL it once a file matching `pattern` is under
     `outputs`; returns the files matching `pattern` at the kill (the run may have finished by then)."""
-    env = _env()
-    proc = subprocess.Popen([sys.executable, "-m", "gazeattn", command, *args], cwd=ROOT, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    outputs.mkdir(parents=True, exist_ok=True)
+    job = gazeattn_job(command, args, outputs.with_suffix(".log"))
     deadline = time.monotonic() + timeout
     try:
-        while not (found := sorted(outputs.glob(pattern))) and proc.poll() is None and time.monotonic() < deadline:
+        while not (found := sorted(outputs.glob(pattern))) and job.poll() is None and time.monotonic() < deadline:
             time.sleep(0.005)
     finally:
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-    assert found, f"{command} wrote no {pattern} under {outputs} (rc {proc.returncode})"
+        job.kill()
+    assert found, f"{command} wrote no {pattern} under {outputs} (rc {job.poll()})"
     return found
 
 
@@ -150,9 +155,16 @@ def read_row(path: Path) -> dict[str, float]:
 
 
 def run_cli(command: str, args: list[str], processes: int = 1, timeout: float = 240.0) -> None:
-    """`python -m gazeattn <command> *args` in a subprocess; with processes > 1 under DDP on the CPU (gloo)."""
-    env = _env()
-    ddp = ["--trainer.strategy", "ddp", "--trainer.accelerator", "cpu", "--trainer.devices", str(processes)]
-    done = subprocess.run([sys.executable, "-m", "gazeattn", command, *args, *(ddp if processes > 1 else [])],
-                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)  # fmt: skip
-    assert done.returncode == 0, done.stderr[-3000:]
+    """`gazeattn <command> *args` in a process of its own (`gazeattn_job`); with processes > 1 under DDP on the
+    CPU (gloo), its ranks forked from it (Lightning's `ddp_fork`: the DDP of `ddp`, without a new interpreter
+    per rank)."""
+    ddp = ["--trainer.strategy", "ddp_fork", "--trainer.accelerator", "cpu", "--trainer.devices", str(processes)]
+    log = Path(os.environ.get("TMPDIR", "/tmp")) / f"gazeattn-run-cli-{os.getpid()}-{time.monotonic_ns()}.log"
+    job = gazeattn_job(command, [*args, *(ddp if processes > 1 else [])], log)
+    try:
+        code = job.wait(timeout)
+        if code is None:
+            job.kill()
+        assert code == 0, log.read_text()[-3000:]
+    finally:
+        log.unlink(missing_ok=True)
