@@ -5,8 +5,8 @@ torchmetrics); the demo starts 28 of them, the test suite's miniature pipelines 
 child of one fork server per pipeline (multiprocessing's `forkserver` start method, its modules preloaded): the
 child starts in a fraction of a second with everything imported, and is still a process of its own, as a
 `python -m gazeattn` job was: its own cores (affinity) and intra-op threads, its output in the job's log file, its
-exit code, and it dies with the pipeline (the server exits when the pipeline's end of its pipe closes, even
-under `kill -9`, and each child has PR_SET_PDEATHSIG on the server). The server forks before any torch
+exit code, and it dies with the pipeline (the server has PR_SET_PDEATHSIG on the pipeline from its first import,
+gazeattn.fork_server_guard, and each child has it on the server). The server forks before any torch
 computation has run in it, so no OpenMP pool is copied into a child.
 """
 
@@ -18,7 +18,7 @@ import resource
 import sys
 from collections.abc import Mapping
 
-PRELOAD = ["torch", "lightning.pytorch", "gazeattn.cli", "gazeattn.callbacks", "gazeattn.data.gaze_datamodule",
+PRELOAD = ["gazeattn.fork_server_guard", "torch", "lightning.pytorch", "gazeattn.cli", "gazeattn.callbacks", "gazeattn.data.gaze_datamodule",
            "gazeattn.data.driving_datamodule", "gazeattn.data.driving_clips", "gazeattn.models", "gazeattn.tasks"]
 
 _context = None
@@ -28,6 +28,9 @@ def _server():
     """The fork-server context (started on the first job; its preloaded modules imported there once)."""
     global _context
     if _context is None:
+        from gazeattn.fork_server_guard import SERVER_PARENT_ENV
+
+        os.environ[SERVER_PARENT_ENV] = str(os.getpid())  # read by the server's first import: it dies with us
         _context = multiprocessing.get_context("forkserver")
         _context.set_forkserver_preload(PRELOAD)
     return _context

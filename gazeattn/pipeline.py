@@ -254,13 +254,18 @@ class Pipeline:
 
 
 def _alive(pid: int) -> bool:
+    """Whether process `pid` can still write: it exists and is not a zombie (a killed job's, not yet reaped by
+    init after its parents died too)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:  # someone else's process
         pass
-    return True
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):  # no /proc (or it just ended): the signal's answer stands
+        return True
 
 
 def sweep_temporaries(roots: list[Path]) -> list[Path]:

@@ -8,7 +8,7 @@ torch.set_num_threads(1)
 
 # The end-to-end tests (minutes, several processes each) go first, longest first, so that the many short tests
 # fill the other worker meanwhile instead of leaving one long test to run alone at the end.
-LONGEST_FIRST = ("test_kill_anywhere.py", "test_paper_pipeline.py", "test_parallel_pipeline.py", "test_ddp.py",
+LONGEST_FIRST = ("test_kill_anywhere.py", "test_paper_pipeline.py", "test_parallel_pipeline.py", "test_study.py", "test_ddp.py",
                  "test_resume.py", "test_infractions.py")
 
 

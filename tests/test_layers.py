@@ -19,7 +19,7 @@ FLOORS = [
     {"synthetic", "tasks", "callbacks"},
     {"driving"},
     {"reports"},
-    {"pipeline", "pipeline_lock", "launcher", "job_process", "cli", "__main__"},  # the entry points call each other
+    {"pipeline", "pipeline_lock", "launcher", "job_process", "fork_server_guard", "cli", "__main__"},  # the entry points call each other
 ]
 FLOOR = {part: k for k, parts in enumerate(FLOORS) for part in parts}
 PACKAGE = ROOT / "gazeattn"

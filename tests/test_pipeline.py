@@ -108,12 +108,19 @@ def test_a_failed_command_writes_no_marker(tmp_path):
 def test_sweep_removes_the_temporaries_of_dead_processes_only(tmp_path):
     import os
     import subprocess
+    import time
+    from pathlib import Path
 
     from gazeattn.pipeline import sweep_temporaries
 
     dead = subprocess.Popen(["true"])
     dead.wait()
-    (tmp_path / "a" / f".table.md.{dead.pid}.tmp").mkdir(parents=True)  # a folder written atomically
+    zombie = subprocess.Popen(["true"])  # ended, not yet reaped: a killed job whose parents died too, before init
+    while Path(f"/proc/{zombie.pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z":  # reaps it
+        time.sleep(0.01)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / f".fig7.png.{zombie.pid}.tmp").write_text("")
+    (tmp_path / "a" / f".table.md.{dead.pid}.tmp").mkdir()  # a folder written atomically
     (tmp_path / "a" / f".table.md.{dead.pid}.tmp" / "part").write_text("x")
     (tmp_path / "a" / f".row.csv.{dead.pid}.tmp").write_text("x")
     (tmp_path / "a" / f".expert.mp4.{dead.pid}.tmp.mp4").write_text("x")  # atomic_path(suffix=".mp4")'s
@@ -122,7 +129,8 @@ def test_sweep_removes_the_temporaries_of_dead_processes_only(tmp_path):
     (tmp_path / "a" / "row.csv.1.tmp").write_text("not ours: no leading dot")
     removed = sweep_temporaries([tmp_path, tmp_path / "missing"])
     assert sorted(p.name for p in removed) == sorted([f".row.csv.{dead.pid}.tmp", f".table.md.{dead.pid}.tmp",
-                                                      f".expert.mp4.{dead.pid}.tmp.mp4"])
+                                                      f".expert.mp4.{dead.pid}.tmp.mp4", f".fig7.png.{zombie.pid}.tmp"])
+    zombie.wait()
     assert sorted(p.name for p in (tmp_path / "a").iterdir()) == sorted([mine.name, "row.csv.1.tmp"])
 
 
