@@ -21,6 +21,7 @@ COMMANDS: dict[str, str] = {
     "table3": "gazeattn.reports.table3:table3",
     "demo": "gazeattn.pipeline:demo",
     "report": "gazeattn.reports.report:report",
+    "study-report": "gazeattn.reports.study:study_report",
     "drive": "gazeattn.driving.drive:drive",
 }
 
@@ -99,8 +100,9 @@ def main(args: list[str] | None = None) -> int:
     """Entry point of the `gazeattn` console script."""
     argv = list(sys.argv[1:] if args is None else args)
     if args is None:  # a process of its own: maybe a pipeline job (its cores, its threads, dies with the pipeline)
-        from gazeattn.workers import adopt_job_share
+        from gazeattn.workers import adopt_job_share, use_huge_pages
 
+        use_huge_pages()  # before torch allocates anything
         adopt_job_share()
     try:
         if argv and argv[0] in COMMANDS:

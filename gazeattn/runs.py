@@ -61,13 +61,14 @@ TABLE1_COLUMNS = (
 )
 TABLE1_FIELDS = tuple(name for name, _ in TABLE1_COLUMNS)
 TABLE1_COUNTS = ("frames", "driving_frames")
-# Table II row: the agent, its seed and trained steps, the task-weighted errors, the per-task ones, and the
+# Table II row: the agent, its seed, trained steps and the training frames it sampled (DrivingDataModule's
+# train split, `train_files` of it: the study's sizes), the task-weighted errors, the per-task ones, and the
 # task-weighted errors of the row's frames of each command (`none` frames count only in the totals; a command
 # without frames: an empty cell; rows of older runs have no such columns and read as NaN)
 TABLE2_COMMANDS = COMMANDS[:NUM_INTENTIONS]  # follow, left, right, straight
 TABLE2_METRICS = ("mse", "mae", *(f"{k}_{t}" for k in ("mse", "mae") for t in TASKS),
                   *(f"{k}_{c}" for k in ("mse", "mae") for c in TABLE2_COMMANDS))
-TABLE2_FIELDS = ("agent", "seed", "step", "town", *TABLE2_METRICS)
+TABLE2_FIELDS = ("agent", "seed", "step", "train_frames", "town", *TABLE2_METRICS)
 ALL_TOWNS = "all"  # the town of a Table II row over the whole test split
 
 
@@ -188,8 +189,9 @@ def _csv_cell(value: object) -> object:
 
 
 def write_table2_row(folder: str | Path, rows: Mapping[str, object] | Sequence[Mapping[str, object]]) -> Path:
-    """Write one run's rows (agent, seed, step, town, mse, mae, per-task and per-command errors: the whole test
-    split, town "all", then one per town where known) as `table2_row.csv` and `.md` (NaN: an empty CSV cell)."""
+    """Write one run's rows (agent, seed, step, train_frames, town, mse, mae, per-task and per-command errors: the
+    whole test split, town "all", then one per town where known) as `table2_row.csv` and `.md` (NaN or a missing
+    value: an empty CSV cell)."""
     folder = Path(folder)
     rows = [rows] if isinstance(rows, Mapping) else list(rows)
     with atomic_path(folder / TABLE2_ROW) as tmp, open(tmp, "w", newline="") as f:
@@ -207,7 +209,8 @@ def write_table2_row(folder: str | Path, rows: Mapping[str, object] | Sequence[M
 
 
 def read_table2_rows(path: Path) -> list[dict[str, object]]:
-    """The rows of a table2_row.csv, numbers as floats; DataError naming the file and the bad field."""
+    """The rows of a table2_row.csv, numbers as floats (train_frames and the metrics a row lacks, an older run's:
+    NaN); DataError naming the file and the bad field."""
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     out = []
@@ -217,7 +220,7 @@ def read_table2_rows(path: Path) -> list[dict[str, object]]:
                 raise DataError(path, f"missing column {field!r}")
         parsed: dict[str, object] = {"agent": row["agent"], "seed": row["seed"], "step": row.get("step", ""),
                                      "town": row.get("town") or ALL_TOWNS}
-        for field in TABLE2_METRICS:
+        for field in ("train_frames", *TABLE2_METRICS):
             try:
                 parsed[field] = float(row.get(field) or "nan")
             except ValueError:

@@ -25,6 +25,7 @@ from gazeattn.runs import (
     TABLE2_COMMANDS,
     TABLE2_METRICS,
     TABLE2_ROW,
+    read_table2_rows,
     read_test_frames,
     run_precision,
     write_curve_point,
@@ -156,6 +157,28 @@ def test_fit_then_test_writes_curve_and_table2_row(tmp_path, agent):
     assert float(row["mse"]) == pytest.approx(float(curve[-1]["mse"]), rel=1e-5)  # val = the test split
 
 
+def test_the_row_records_the_training_frames_the_fit_sampled(tmp_path, capsys):
+    """`--data.init_args.train_files 1`: the fit samples the first file's 12 frames; its checkpoints keep the count
+    and `gazeattn test` writes it into the row (train_frames), read back as a number; more files than SeqTrain
+    holds: exit 2 and one line naming the split folder."""
+    root = write_cil_root(tmp_path / "cil", train_files=2, val_files=1, rows=12)
+    logs = tmp_path / "logs"
+    args = [*_cli_args("raw", root, logs), "--data.init_args.train_files", "1"]
+    assert main(["fit", *args]) == 0
+    run = logs / "demo" / "agents" / "raw" / "seed1"
+    ckpt = run / "checkpoints" / "last.ckpt"
+    assert torch.load(ckpt, weights_only=True)["train_frames"] == 12
+    assert main(["test", *args, "--ckpt_path", str(ckpt)]) == 0
+    (row,) = _read(run / TABLE2_ROW)
+    assert row["train_frames"] == "12" and list(row)[:5] == ["agent", "seed", "step", "train_frames", "town"]
+    assert read_table2_rows(run / TABLE2_ROW)[0]["train_frames"] == 12.0
+    capsys.readouterr()
+    assert main(["fit", *args[:-1], "3"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == (f"gazeattn: error: {root / 'SeqTrain'}: train_files: the first 3 files asked for, but the "
+                       "split holds only 2 data_*.h5 files")
+
+
 def test_table2_mean_and_std_over_seeds(tmp_path):
     rows = [("raw", 1, 0.02, 0.04), ("raw", 2, 0.04, 0.02), ("dual", 1, 0.01, 0.01), ("dual", 2, 0.01, 0.03)]
     for k, (agent, seed, mse, mae) in enumerate(rows):
@@ -248,6 +271,9 @@ def test_table2_reads_old_rows_without_per_command_columns(tmp_path):
     assert dual.endswith("| 0.2000 ± 0.1414 | n/a | n/a |")  # left: (0.1, 0.3); right: NaN; straight: none
     table = {r["agent"]: r for r in _read(tmp_path / "t2.csv")}
     assert float(table["dual"]["mae_left_mean"]) == pytest.approx(0.2) and table["raw"]["mae_left_mean"] == "nan"
+    (old_row,) = read_table2_rows(old)  # nor a train_frames column (rows before the study's sizes): NaN
+    assert math.isnan(old_row["train_frames"]) and math.isnan(read_table2_rows(tmp_path / "new1" / TABLE2_ROW)[0][
+        "train_frames"])  # a row written without it: an empty cell
 
 
 def test_table2_summaries_do_not_depend_on_the_order_runs_finished():

@@ -13,7 +13,8 @@ from config_helpers import ROOT, pipeline_stages
 from gazeattn.cli import main
 from gazeattn.pipeline import Pipeline
 
-PIPELINES = ("configs/demo/pipeline.yaml", "configs/paper/pipeline.yaml")
+PIPELINES = tuple(sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "configs").glob("*/pipeline.yaml")))
+SIZE = "train_files"  # the study's training-set size: a foreach value the pipeline hands as an argument
 
 
 def _roots(pipeline: str) -> dict[str, str]:
@@ -22,12 +23,13 @@ def _roots(pipeline: str) -> dict[str, str]:
 
 
 def _expanded(pipeline: str):
-    """(stage, foreach values, Pipeline) of every run of a pipeline (agents: one seed each)."""
+    """(stage, foreach values, Pipeline) of every run of a pipeline (agents: one seed each, and of the study's sizes
+    the first: the others differ only in the size they are handed)."""
     roots = _roots(pipeline)
     expander = Pipeline(Path(roots["logs"]), roots, cli=lambda argv: 0)
     for stage in pipeline_stages(pipeline):
         for extra in expander.expand(stage):
-            if extra.get("seed", 1) == 1:
+            if extra.get("seed", 1) == 1 and extra.get(SIZE) in (None, stage.foreach.get(SIZE, [None])[0]):
                 yield stage, extra, expander
 
 
@@ -55,10 +57,16 @@ def test_fit_stage_configs_parse_and_use_the_pipeline_roots(pipeline, stage, ext
     configs = [arg for path in stage.configs() for arg in ("--config", str(ROOT / expander.fill(path, extra)))]
     handed = [expander.fill(a, extra) for a in stage.args]
     alone, piped = _printed(["fit", *configs], capsys), _printed(["fit", *configs, *handed], capsys)
+    size = extra.get(SIZE)
+    if size is not None:  # one overlay for every size: the size is the one argument the configs cannot hold
+        assert alone["data"]["init_args"][SIZE] is None and piped["data"]["init_args"][SIZE] == size
+        alone["data"]["init_args"][SIZE] = size
     assert alone == piped  # the configs' own paths are the pipeline's: nothing points elsewhere
     logger = alone["trainer"]["logger"]["init_args"]
     assert Path(logger["save_dir"], logger["name"]) == Path(roots["logs"])
-    assert logger["version"] == run  # run alone, a fit lands in the run folder the pipeline gives it
+    # run alone, a fit lands in the run folder the pipeline gives it (a size's runs: in the size's folder, given
+    # as the seeds' folders are, --trainer.logger.init_args.version)
+    assert logger["version"] == (run if size is None else run.replace(f"files{size}/", ""))
     data = alone["data"]["init_args"]
     key, sub = ("cache", "gaze_cache") if "cache" in data else ("root", "corl2017")
     assert Path(data[key]) == Path(roots["data"], sub)
@@ -67,15 +75,21 @@ def test_fit_stage_configs_parse_and_use_the_pipeline_roots(pipeline, stage, ext
         assert Path(path) == Path(roots["logs"], "gaze", f"{domain}_branch")
 
 
+def _agent_runs(logs: Path, extra: dict) -> str:
+    """The drive stage's glob of agent runs: every run, or (the study) those of one training-set size."""
+    return f"{logs}/agents/" + (f"files{extra[SIZE]}/" if SIZE in extra else "") + "*/seed*"
+
+
 def _run_cases():
     for pipeline in PIPELINES:
         for stage, extra, expander in _expanded(pipeline):
             if stage.run is not None:
-                yield pytest.param(pipeline, expander.fill(stage.run, extra), id=f"{pipeline.split('/')[1]}:{stage.name}")
+                yield pytest.param(pipeline, expander.fill(stage.run, extra), extra,
+                                   id=f"{pipeline.split('/')[1]}:{stage.name}")
 
 
-@pytest.mark.parametrize(("pipeline", "command"), list(_run_cases()))
-def test_command_stage_configs_parse_and_use_the_pipeline_roots(pipeline, command, capsys):
+@pytest.mark.parametrize(("pipeline", "command", "extra"), list(_run_cases()))
+def test_command_stage_configs_parse_and_use_the_pipeline_roots(pipeline, command, extra, capsys):
     roots = _roots(pipeline)
     argv = shlex.split(command)
     argv = [str(ROOT / a) if a.startswith("configs/") else a for a in argv]
@@ -95,11 +109,11 @@ def test_command_stage_configs_parse_and_use_the_pipeline_roots(pipeline, comman
     elif argv[0] == "drive":
         assert (Path(alone["out"]), Path(alone["corl2017"])) == (logs / "drive", data / "corl2017")
         assert Path(alone["gaze"]) == logs / "gaze" / "intention"
-        assert f"{logs}/agents/*/seed*" in alone["agents"]
+        assert _agent_runs(logs, extra) in alone["agents"]
     elif argv[0] == "table3":
         assert [Path(p) for p in alone["episodes"]] == [logs / "drive"]
         assert Path(alone["out"]).parent == Path(roots["report"])
-    elif argv[0] == "report":
+    elif argv[0] in ("report", "study-report"):
         assert (Path(alone["logs"]), Path(alone["out"])) == (logs, Path(roots["report"]))
         assert Path(alone["cil_root"]) == data / "corl2017"
     else:
@@ -120,13 +134,32 @@ def test_every_config_file_is_used_by_a_pipeline():
     assert unused == ["configs/gaze/intention_rgb_branch.yaml"]
 
 
-@pytest.mark.parametrize("size", ["demo", "paper"])
-def test_the_drive_configs_parse_and_use_their_pipelines_roots(size, capsys):
+@pytest.mark.parametrize(("size", "extra"), [("demo", {}), ("paper", {}), ("study", {SIZE: 240})])
+def test_the_drive_configs_parse_and_use_their_pipelines_roots(size, extra, capsys):
     roots = _roots(f"configs/{size}/pipeline.yaml")
     printed = _printed(["drive", "--config", str(ROOT / f"configs/{size}/drive.yaml")], capsys)
     logs, data = Path(roots["logs"]), Path(roots["data"])
     assert (Path(printed["out"]), Path(printed["corl2017"])) == (logs / "drive", data / "corl2017")
-    assert Path(printed["gaze"]) == logs / "gaze" / "intention" and f"{logs}/agents/*/seed*" in printed["agents"]
+    assert Path(printed["gaze"]) == logs / "gaze" / "intention" and _agent_runs(logs, extra) in printed["agents"]
+
+
+def test_the_study_trains_every_agent_at_three_nested_sizes_spanning_16x():
+    """The study's agents: 6 agents x 3 sizes (15, 60, 240 files: 3,000 to 48,000 frames) x 5 seeds, each in its
+    size's folder; the drive at the largest size; the report reads the same sizes, agents and seeds."""
+    roots = _roots("configs/study/pipeline.yaml")
+    expander = Pipeline(Path(roots["logs"]), roots, cli=lambda argv: 0)
+    stages = {s.name: s for s in pipeline_stages("configs/study/pipeline.yaml")}
+    runs = [expander.fill(stages["agents"].run_name, extra) for extra in expander.expand(stages["agents"])]
+    report = yaml.safe_load((ROOT / "configs/study/report.yaml").read_text())
+    sizes = stages["agents"].foreach[SIZE]
+    assert sizes == report["sizes"] == [15, 60, 240] and sizes[-1] // sizes[0] == 16
+    assert stages["drive"].foreach == {SIZE: [sizes[-1]]}
+    assert len(runs) == len(set(runs)) == 90 and "agents/files240/dual_raw/seed5" in runs
+    assert set(stages["agents"].foreach["agent"]) == set(report["agents"]) and len(report["seeds"]) == 5
+    assert all(report["agent_run"].format(train_files=n, agent=a, seed=s) in runs
+               for n in sizes for a in report["agents"] for s in report["seeds"])
+    synth = yaml.safe_load((ROOT / "configs/study/synth.yaml").read_text())["cil"]
+    assert synth["train"] == [{"town": "Town01", "files": 240}] and synth["frames_per_file"] * 15 == 3000
 
 
 def test_the_rgb_only_intention_ablation_parses(capsys):

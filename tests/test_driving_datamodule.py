@@ -276,6 +276,36 @@ def test_nan_rows_are_not_sampled(tmp_path):
     assert len(batch["target"]) == 8 and torch.isfinite(batch["target"]).all()
 
 
+def test_train_files_takes_the_training_splits_first_files_and_leaves_the_others_whole(tmp_path):
+    """train_files N: the first N files of SeqTrain in their sorted order (a smaller set inside every larger one),
+    with their attention maps; the val and test splits whole; more files than the split holds: one line naming it."""
+    root = write_cil_root(tmp_path / "cil", train_files=4, val_files=2, rows=6)
+    (root / "SeqTrain" / "data_00003.h5").rename(root / "SeqTrain" / "data_00010.h5")  # numeric, not by name
+    write_attention(root, "SeqTrain")
+    write_attention(root, "SeqVal")
+    targets = {}
+    for n in (1, 3, None):
+        dm = DrivingDataModule(str(root), input="dual", train_files=n, batch_size=4, num_workers=0)
+        dm.setup("fit")
+        dm.setup("test")
+        train = dm.datasets["train"]
+        assert [p.name for p in train.index.files] == ["data_00000.h5", "data_00001.h5", "data_00002.h5",
+                                                      "data_00010.h5"][: n or 4]
+        assert dm.train_frames() == len(train) == 6 * (n or 4)
+        assert len(dm.datasets["val"]) == len(dm.datasets["test"]) == 12
+        assert train.attention.batch(np.arange(len(train))).shape == (6 * (n or 4), 88, 200)
+        targets[n] = train.index.target
+    np.testing.assert_array_equal(targets[3][:6], targets[1])  # nested: the smaller set is the larger's start
+    np.testing.assert_array_equal(targets[None][:18], targets[3])
+    assert DrivingDataModule(str(root), batch_size=4, num_workers=0).train_frames() is None  # before setup
+    with pytest.raises(DataError, match=r"^\S*SeqTrain: train_files: the first 5 files asked for, but the split "
+                                        r"holds only 4 data_\*\.h5 files$"):
+        DrivingDataModule(str(root), train_files=5, num_workers=0).setup("fit")
+    DrivingDataModule(str(root), train_files=5, num_workers=0).setup("test")  # the test split is whole
+    with pytest.raises(ValueError, match="train_files: expected >= 1 or null"):
+        DrivingDataModule(str(root), train_files=0)
+
+
 def test_augmentation_off_by_default_and_changes_frames_when_on(root):
     plain = _first_batch(root, "raw", split="val")
     dm = DrivingDataModule(str(root), batch_size=4, num_workers=0, augment=True)

@@ -29,8 +29,9 @@ STEER, GAS, BRAKE, POS_X, POS_Y, SPEED_KMH, GAME_TIME, COMMAND = 0, 1, 2, 8, 9, 
 REQUIRED = (STEER, GAS, BRAKE, SPEED_KMH, COMMAND)  # a NaN in any of these skips the row
 
 
-def split_files(folder: str | os.PathLike) -> list[Path]:
-    """The `data_*.h5` files of a split folder in their numeric order."""
+def split_files(folder: str | os.PathLike, first: int | None = None) -> list[Path]:
+    """The `data_*.h5` files of a split folder in their numeric order; `first`: only the first that many (so a
+    smaller set is a subset of a larger one), a DataError naming the folder when it holds fewer."""
     folder = Path(folder)
     if not folder.is_dir():
         raise DataError(folder, "CIL split folder not found")
@@ -42,7 +43,15 @@ def split_files(folder: str | os.PathLike) -> list[Path]:
         m = re.search(r"(\d+)", p.stem)
         return (int(m.group(1)) if m else -1, p.name)
 
-    return sorted(files, key=number)
+    files = sorted(files, key=number)
+    if first is not None:
+        if first < 1:
+            raise DataError(folder, f"train_files: the first {first} files asked for, give at least 1")
+        if first > len(files):
+            raise DataError(folder, f"train_files: the first {first} files asked for, but the split holds only "
+                                    f"{len(files)} data_*.h5 files")
+        files = files[:first]
+    return files
 
 
 def open_h5(path: str | os.PathLike) -> h5py.File:
@@ -154,12 +163,14 @@ class CILIndex:
 
 
 def index_split(
-    folder: str | os.PathLike, speed_factor: float = 25.0, gap_factor: float = 3.0, max_jump: float = 10.0
+    folder: str | os.PathLike, speed_factor: float = 25.0, gap_factor: float = 3.0, max_jump: float = 10.0,
+    first_files: int | None = None,
 ) -> CILIndex:
-    """Scan a CIL split folder once: shapes checked, targets read, episodes found, NaN rows counted and warned."""
+    """Scan a CIL split folder once: shapes checked, targets read, episodes found, NaN rows counted and warned;
+    `first_files`: only the split's first that many files (`split_files`)."""
     if speed_factor <= 0:
         raise ValueError(f"speed_factor: must be > 0, got {speed_factor}")
-    files = split_files(folder)
+    files = split_files(folder, first_files)
     tables, hires = [], []
     for path in files:
         table, has = _read_file_meta(path)

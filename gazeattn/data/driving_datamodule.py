@@ -117,11 +117,14 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
         augment: bool = False,
         convert_on: ConvertOn = "auto",
         towns: dict[str, str] | None = None,
+        train_files: int | None = None,
     ) -> None:
         """root: the folder holding the splits; attention_root: the sidecars (default `<root>/attention`);
         convert_on: where frames are converted to float and masked (device, loader, or auto: by the device);
         towns: {file-name pattern: town} of the evaluation files, for per-town test errors (default: the files'
-        `town` attribute, which the synthetic world writes; the released CoRL2017 files have none)."""
+        `town` attribute, which the synthetic world writes; the released CoRL2017 files have none);
+        train_files: train on the training split's first N files only (in their sorted order, so a smaller
+        set is a subset of a larger one; default: all), the val and test splits whole (the study's sizes)."""
         super().__init__()
         check_input(input)
         if convert_on not in ("auto", "device", "loader"):
@@ -130,6 +133,8 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
             raise ValueError(f"lam: the soft mask's brightness factor must be in [0, 1], got {lam}")
         if batch_size < 1 or num_workers < 0:
             raise ValueError(f"batch_size >= 1 and num_workers >= 0 expected, got {batch_size}, {num_workers}")
+        if train_files is not None and train_files < 1:
+            raise ValueError(f"train_files: expected >= 1 or null (all the files), got {train_files}")
         self.save_hyperparameters()
         self.root = Path(root)
         self.attention_root = Path(attention_root) if attention_root else self.root / "attention"
@@ -152,13 +157,18 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
     def dataset(self, split: str, train: bool = False) -> DrivingDataset:
         """The dataset of one split folder with this module's input, masks and (for training) augmentation."""
         hp = self.hparams
-        index = index_split(self.root / split, speed_factor=hp.speed_factor)
+        index = index_split(self.root / split, speed_factor=hp.speed_factor,
+                            first_files=hp.train_files if train else None)
         attention = AttentionMaps(index, self.attention_root, split) if hp.input in ATTENTION_INPUTS else None
         if hp.input == "baseline":
             self.mean_map()  # read (and checked) at setup, before any batch
         augment = Photometric(seed=run_seed()) if train and hp.augment else None
         towns = None if train else file_towns(index.files, hp.towns)
         return DrivingDataset(index, hp.input, attention, augment, towns)
+
+    def train_frames(self) -> int | None:
+        """The frames the set-up training split samples (its valid rows), None before `setup("fit")`."""
+        return len(self.datasets["train"]) if "train" in self.datasets else None
 
     def town_names(self, name: str = "test") -> list[str]:
         """The towns of a set-up dataset ("val", "test") whose samples carry `town` (an index into this list)."""

@@ -91,11 +91,13 @@ def blind_rows(
     speed_factor: float = 25.0,
     towns: Mapping[str, str] | None = None,
     weights: Sequence[float] = CODEVILLA_WEIGHTS,
+    train_files: int | None = None,
 ) -> list[dict[str, object]]:
-    """Table II rows of both blind predictors (fit on `train_split`, scored on `test_split`): one per predictor
-    and group (town "all", then each town), with agent, seed "", step 0, town, frames and the metrics."""
+    """Table II rows of both blind predictors (fit on `train_split`, its first `train_files` files where given, as
+    the agents of a study size; scored on `test_split`): one per predictor and group (town "all", then each
+    town), with agent, seed "", step 0, town, frames and the metrics."""
     root = Path(root)
-    means = command_means(index_split(root / train_split, speed_factor=speed_factor))
+    means = command_means(index_split(root / train_split, speed_factor=speed_factor, first_files=train_files))
     test = index_split(root / test_split, speed_factor=speed_factor)
     rows: list[dict[str, object]] = []
     for agent in BLIND_AGENTS:

@@ -1,5 +1,5 @@
 """The report's figures: attention overlays (Figure 5), masks (Figure 4), test error curves (Figure 7), closed-loop
-success and driving score (Table III's)."""
+success and driving score (Table III's), and the study's differences against training-set size."""
 
 from __future__ import annotations
 
@@ -94,6 +94,39 @@ def figure_curves(curves: Mapping[str, Sequence[Sequence[tuple[int, float]]]], p
     ax.legend()
     return _save(fig, path)
 
+
+def figure_versus_size(series: Mapping[str, Sequence[tuple[float, float, float, float]]], path: str | Path,
+                       xlabel: str = "training frames", ylabel: str = "MAE difference to raw (%)", title: str = "",
+                       levels: Mapping[str, float] | None = None, dashed: Sequence[str] = ()) -> Path:
+    """A relative difference against training-set size (log x): per series {label: [(size, difference, low,
+    high), ...]} (fractions, drawn in %) a line with error bars and a band over its interval, the series dodged a
+    little sideways so that equal ones stay apart; those named in `dashed` dashed (another reference); `levels`
+    (e.g. the paper's) as dotted horizontal lines."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.8, 4.2))
+    ax.axhline(0.0, color="k", lw=1.0)
+    drawn = [(name, sorted(points)) for name, points in series.items() if points]
+    for k, (name, points) in enumerate(drawn):
+        size, mid, low, high = (np.array(v, np.float64) for v in zip(*points, strict=True))
+        x = size * 1.04 ** (k - (len(drawn) - 1) / 2)
+        mid, low, high = 100 * mid, 100 * low, 100 * high
+        line = ax.errorbar(x, mid, yerr=[mid - low, high - mid], marker="o", ms=4, capsize=3, label=name,
+                           ls="--" if name in dashed else "-")
+        ax.fill_between(x, low, high, alpha=0.12, color=line[0].get_color())
+    for k, (name, value) in enumerate((levels or {}).items()):
+        ax.axhline(100 * value, ls=":", lw=1.2, color=("0.3", "0.55")[k % 2], label=name)
+    ax.set_xscale("log")
+    ticks = sorted({float(p[0]) for _, points in drawn for p in points})
+    if ticks:
+        ax.set_xticks(ticks, [f"{t:,.0f}" for t in ticks])
+        ax.tick_params(axis="x", which="minor", labelbottom=False)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return _save(fig, path)
 
 
 def figure_driving(table: Sequence[Mapping], path: str | Path) -> Path:

@@ -4,14 +4,17 @@ and 7 and (given a drive) Table III from the runs of a pipeline, in one Markdown
 Every verdict comes from an interval of gazeattn.stats (the tables' comparisons), never from a point estimate:
 "supported", "contradicted" or "undecided at this size", with `seeds_to_decide`'s sentence for the undecided;
 a claim the runs cannot speak to (no dual_raw runs, say) is "not measured here". The report also states the CPU
-it was written on and each agent run's trainer precision: other hardware or precision gives other digits."""
+it was written on and each agent run's trainer precision: other hardware or precision gives other digits.
+gazeattn.reports.study builds the study's report (several training-set sizes) from the same pieces: the claims'
+comparisons (`gaze_claims`, `agent_claims`), the verdict table, the machine and the closed-loop sections."""
 
 from __future__ import annotations
 
 import math
 import os
 import platform
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
@@ -68,6 +71,8 @@ def _examples(run: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 CLEAR_WIN = 0.5  # an agent whose MAE is at most this fraction of the blind predictor's has learned from the frames
 NOT_MEASURED = "not measured here"
+DUAL_CLAIM = "dual below raw (paper: -25.5% MAE)"
+CONTROL_CLAIM = "dual's gain survives dual_raw"
 
 
 def _weakest(parts: Sequence[Comparison]) -> Comparison:
@@ -102,47 +107,70 @@ def _claim(claim: str, parts: Sequence[Comparison], evidence: str,
     return [claim, outcome, evidence.strip(), decide]
 
 
-def verdict_rows(gaze: table1.Table1, versus: Mapping[str, Mapping[str, Against]],
-                 speed: learning.Learning) -> list[list[str]]:
-    """The verdict table: per claim of the paper [claim, verdict, evidence (the intervals), what would decide it]."""
-    rows = []
+@dataclass(frozen=True)
+class ClaimEvidence:
+    """One claim of the paper as the runs speak to it: the comparisons it is made of (none: not measured here,
+    `evidence` says why), the evidence in words, how a comparison prints in it, and what could not be compared."""
+
+    claim: str
+    parts: tuple[Comparison, ...]
+    evidence: str
+    cell: Callable[[Comparison], str] = Comparison.cell
+    unmeasured: str = ""
+
+    def row(self, claim: str | None = None) -> list[str]:
+        """The verdict table's row [claim, verdict, evidence, what would decide it] (`claim`: another label)."""
+        return _claim(claim or self.claim, self.parts, self.evidence, self.cell, self.unmeasured)
+
+
+def gaze_claims(gaze: table1.Table1) -> list[ClaimEvidence]:
+    """Table I's claims: IB best (below on D_KL, above on CC, than every other model), driving frames easier."""
     parts = [c for _, cells, _, _ in gaze.against for c in cells.values()]
     models = ", ".join(name for name, *_ in gaze.against)
     unscored = [str(r["model"]) for r, s in zip(gaze.rows, gaze.scores, strict=True) if s is None]
-    rows.append(_claim("IB best in Table I", parts,
-                       f"{gaze.reference} against {models}: D_KL below and CC above on all and on driving frames "
-                       "(intervals over test frames, one run per model)." if parts else
-                       f"no {gaze.reference} run with test_scores.npz and another model to compare", table1.cell,
-                       unmeasured=f"{', '.join(unscored)} (no test_scores.npz)" if unscored else ""))
+    best = ClaimEvidence(
+        "IB best in Table I", tuple(parts),
+        f"{gaze.reference} against {models}: D_KL below and CC above on all and on driving frames "
+        "(intervals over test frames, one run per model)." if parts else
+        f"no {gaze.reference} run with test_scores.npz and another model to compare", table1.cell,
+        unmeasured=f"{', '.join(unscored)} (no test_scores.npz)" if unscored else "")
     ib = next((cells for name, cells, _, _ in gaze.driving if name == gaze.reference), {})
-    rows.append(_claim("driving frames easier than traffic frames", list(ib.values()),
-                       f"{gaze.reference}: " + "; ".join(f"{k.upper()} driving − traffic {table1.cell(c)}"
-                                                         for k, c in ib.items()) + "." if ib else
-                       f"no {gaze.reference} run with both driving and traffic test frames", table1.cell))
+    easier = ClaimEvidence(
+        "driving frames easier than traffic frames", tuple(ib.values()),
+        f"{gaze.reference}: " + "; ".join(f"{k.upper()} driving − traffic {table1.cell(c)}" for k, c in ib.items())
+        + "." if ib else f"no {gaze.reference} run with both driving and traffic test frames", table1.cell)
+    return [best, easier]
 
-    def offline(key: str, claim: str, paper: str) -> list[str]:
+
+def agent_claims(versus: Mapping[str, Mapping[str, Against]], speed: learning.Learning) -> list[ClaimEvidence]:
+    """The agents' claims from one set of runs (Table II's comparisons, the learning speed): dual below raw,
+    dual learns faster, hard close to raw, soft no gain, dual's gain survives dual_raw."""
+    def offline(key: str, claim: str, paper: str) -> ClaimEvidence:
         pair = versus.get(key)
         if not pair or pair["mae"].comparison is None:
             why = pair["mae"].reason if pair else "no such runs"
-            return [claim, NOT_MEASURED, f"{why} ({paper})", "—"]
+            return ClaimEvidence(claim, (), f"{why} ({paper})")
         mae, mse = pair["mae"], pair["mse"]
         c = mae.comparison
-        evidence = (f"MAE {mae.cell()}, P(lower) {c.prob_improvement:.2f}; MSE {mse.cell()}; claim: {mae.claim_words} "
-                    f"({paper}).")
-        return _claim(claim, [c], evidence)
+        return ClaimEvidence(claim, (c,), f"MAE {mae.cell()}, P(lower) {c.prob_improvement:.2f}; MSE {mse.cell()}; "
+                                          f"claim: {mae.claim_words} ({paper}).")
 
-    rows.append(offline("dual", "dual below raw (paper: -25.5% MAE)", "paper: MAE -25.5%, MSE -12.6%"))
     judged, unmade = speed.parts(), speed.unmade()
-    rows.append(_claim("dual learns faster", judged,
-                       "area under the MAE curve and steps to raw's final MAE, dual against every other agent "
-                       "(intervals over seeds)." if judged else
-                       "fewer than 2 seeds' validation curves of dual or of the other agents",
-                       unmeasured=f"against {', '.join(unmade)} (fewer than 2 seeds' curves)" if unmade else ""))
-    rows.append(offline("hard", "hard close to raw", "paper: 0.0168 vs 0.0153"))
-    rows.append(offline("soft", "soft no gain", "paper: 0.0162 vs 0.0153"))
-    rows.append(offline(" vs ".join(CONTROL), "dual's gain survives dual_raw",
-                        "the same net with raw frames on both stacks; not in the paper"))
-    return rows
+    faster = ClaimEvidence(
+        "dual learns faster", tuple(judged),
+        "area under the MAE curve and steps to raw's final MAE, dual against every other agent "
+        "(intervals over seeds)." if judged else "fewer than 2 seeds' validation curves of dual or of the other agents",
+        unmeasured=f"against {', '.join(unmade)} (fewer than 2 seeds' curves)" if unmade else "")
+    return [offline("dual", DUAL_CLAIM, "paper: MAE -25.5%, MSE -12.6%"), faster,
+            offline("hard", "hard close to raw", "paper: 0.0168 vs 0.0153"),
+            offline("soft", "soft no gain", "paper: 0.0162 vs 0.0153"),
+            offline(" vs ".join(CONTROL), CONTROL_CLAIM, "the same net with raw frames on both stacks; not in the paper")]
+
+
+def verdict_rows(gaze: table1.Table1, versus: Mapping[str, Mapping[str, Against]],
+                 speed: learning.Learning) -> list[list[str]]:
+    """The verdict table: per claim of the paper [claim, verdict, evidence (the intervals), what would decide it]."""
+    return [c.row() for c in (*gaze_claims(gaze), *agent_claims(versus, speed))]
 
 
 def verdict_markdown(rows: Sequence[Sequence[str]]) -> str:
@@ -229,8 +257,9 @@ def drive_findings(lines: Sequence[Mapping], table: Sequence[Mapping], offline: 
     return out
 
 
-def _drive_section(drive: Path, out: Path, offline: Mapping[str, Mapping]) -> list[str]:
-    """Table III, its figure, the videos and the closed-loop claims, from a drive folder's episodes."""
+def drive_section(drive: Path, out: Path, offline: Mapping[str, Mapping], which: str = "") -> list[str]:
+    """Table III, its figure, the videos and the closed-loop claims, from a drive folder's episodes; `offline`:
+    Table II's summaries of the same agents; `which`: a sentence on which runs drove."""
     lines = table3.collect([drive])
     table3_md = table3.write_table(lines, out / "table3.md")
     rows = table3.summarise(lines)
@@ -240,7 +269,8 @@ def _drive_section(drive: Path, out: Path, offline: Mapping[str, Mapping]) -> li
     return [
         "## Table III: closed-loop driving (beyond the paper)", "",
         f"Every agent drives the CoRL2017 suite in the synthetic world (`gazeattn drive`, {drive / EPISODES}); "
-        "hard, soft and dual agents get their attention from the intention-branched model online.", "",
+        "hard, soft and dual agents get their attention from the intention-branched model online."
+        + (f" {which}" if which else ""), "",
         table3_md, "",
         "![Closed-loop success and driving score](fig_driving.png)", "",
         *([f"Episode videos (attention overlay, command and controls): {', '.join(links)}", ""] if links else []),
@@ -260,15 +290,15 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine() or "unknown"
 
 
-def _machine_section(logs: Path, agents: Sequence[str], seeds: Sequence[int], agent_run: str) -> list[str]:
-    """Where the digits come from: this machine's CPU and each agent run's trainer precision (its config.yaml)."""
+def machine_section(runs: Iterable[tuple[str, str, Path]]) -> list[str]:
+    """Where the digits come from: this machine's CPU and each agent run's trainer precision (its config.yaml);
+    `runs`: (agent label, seed, run folder) of every agent run, in the order to list them."""
     used: dict[str, dict[str, list[str]]] = {}
-    for a in agents:
-        for s in seeds:
-            precision = run_precision(logs / agent_run.format(agent=a, seed=s)) or "not recorded"
-            used.setdefault(precision, {}).setdefault(a, []).append(str(s))
-    runs = {p: ", ".join(f"{a} seeds {' '.join(s)}" for a, s in by.items()) for p, by in used.items()}
-    precisions = "; ".join(f"{p} for {r}" for p, r in sorted(runs.items()))
+    for label, seed, run in runs:
+        precision = run_precision(run) or "not recorded"
+        used.setdefault(precision, {}).setdefault(label, []).append(seed)
+    listed = {p: ", ".join(f"{a} seeds {' '.join(s)}" for a, s in by.items()) for p, by in used.items()}
+    precisions = "; ".join(f"{p} for {r}" for p, r in sorted(listed.items()))
     return [
         "## Where these digits come from", "",
         f"This report was written on a CPU {cpu_model()}. The agents' trainer precision (each run's config.yaml, "
@@ -349,7 +379,7 @@ def report(
         "a point estimate; a claim of several comparisons is supported only if all are, contradicted if any is. "
         "The intervals are in the tables below.", "",
         verdict_markdown(verdict_rows(gaze, versus, speed)), "",
-        *_machine_section(logs, agents, seeds, agent_run), "",
+        *machine_section((a, str(s), logs / agent_run.format(agent=a, seed=s)) for a in agents for s in seeds), "",
         "## Table I: gaze prediction", "", table1_md, "",
         "## Table II: driving agents (offline, test set)", "",
         "blind_mean predicts the mean training target of each command without looking at a frame; blind_speed "
@@ -359,7 +389,7 @@ def report(
         "## Learning speed (Figure 7's curves)", "", learning.markdown(speed), "",
         "## Also measured", "",
         *[f"- {line}" for line in findings(summary, rows, per_town)], "",
-        *(_drive_section(logs / drive_run, out, summary) if drive_run else []),
+        *(drive_section(logs / drive_run, out, summary) if drive_run else []),
         "## Figures", "",
         "Figure 7: test MAE of the agents during training (the line: the mean over seeds; the band: the seeds' "
         "range, min to max, at each validation); dashed: the image-blind predictor", "",

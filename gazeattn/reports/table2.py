@@ -196,9 +196,12 @@ def blind_fraction(entry: Mapping[str, object], blind: Mapping[str, object]) -> 
     return float(entry["mae_mean"]) / float(blind["mae_mean"])
 
 
-def blind_table_rows(cil_root: str | Path, speed_factor: float = 25.0) -> list[dict[str, object]]:
-    """Table II rows of the image-blind predictors (gazeattn.reports.blind): the whole test split and each town."""
-    return [{k: v for k, v in r.items() if k != "frames"} for r in blind_rows(cil_root, speed_factor=speed_factor)]
+def blind_table_rows(cil_root: str | Path, speed_factor: float = 25.0,
+                     train_files: int | None = None) -> list[dict[str, object]]:
+    """Table II rows of the image-blind predictors (gazeattn.reports.blind; fit on the training split's first
+    `train_files` files where given): the whole test split and each town."""
+    rows = blind_rows(cil_root, speed_factor=speed_factor, train_files=train_files)
+    return [{k: v for k, v in r.items() if k != "frames"} for r in rows]
 
 
 def towns_of(rows: Sequence[Mapping[str, object]]) -> list[str]:

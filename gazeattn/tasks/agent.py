@@ -4,14 +4,15 @@ Loss: the task-weighted MSE of the command's head (`gazeattn.metrics.control`), 
 paper), an optional step decay. Validation and test log the task-weighted MSE and MAE and the per-task
 errors against the global step (tensorboard, and `val_curve.csv` in the run folder: the paper's Figure 7).
 `gazeattn test` writes the run's Table II rows (`table2_row.csv` / `.md`: the whole test split, then each town,
-each with the errors of its frames per command) and each test frame's errors (`test_frames.npz`) into the run
-it tests (gazeattn.runs). The frames are in the test loader's order; under DDP rank r's j-th frame is put at
+each with the errors of its frames per command, and the training frames the fit sampled, kept in its checkpoints)
+and each test frame's errors (`test_frames.npz`) into the run it tests (gazeattn.runs). The frames are in the test loader's order; under DDP rank r's j-th frame is put at
 j * world_size + r, the order of Lightning's DistributedSampler without shuffling, whose padding (the first
 frames again, where the split does not divide evenly) stays at the end, as the synced metrics count it too.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -38,6 +39,8 @@ from gazeattn.runs import (
     write_test_frames,
 )
 from gazeattn.tasks.base import BaseTask
+
+TRAIN_FRAMES_KEY = "train_frames"  # checkpoint key: the training frames the fit sampled, for the test's rows
 
 
 class AgentTask(BaseTask):
@@ -69,15 +72,26 @@ class AgentTask(BaseTask):
         self.town_command_errors = GroupedControlErrors((), self.weights)
         self.test_frames = FrameErrors(("position", "command", "town"), self.weights)
         self.frames_seen = 0  # this process's test frames so far (their positions in the loader's order)
+        self.train_frames: int | None = None  # the training split's frames (fit), or the tested checkpoint's
 
     def setup(self, stage: str) -> None:
         super().setup(stage)
         datamodule = self.trainer.datamodule if self._trainer is not None else None
+        if stage == "fit" and isinstance(datamodule, DrivingDataModule):
+            self.train_frames = datamodule.train_frames()
         if stage == "test" and isinstance(datamodule, DrivingDataModule):
             self.towns = datamodule.town_names("test")
             self.town_errors = GroupedControlErrors(self.towns, self.weights)
             self.town_command_errors = GroupedControlErrors(
                 [f"{t}/{c}" for t in self.towns for c in TABLE2_COMMANDS], self.weights)
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        super().on_save_checkpoint(checkpoint)
+        checkpoint[TRAIN_FRAMES_KEY] = self.train_frames
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        super().on_load_checkpoint(checkpoint)
+        self.train_frames = checkpoint.get(TRAIN_FRAMES_KEY, self.train_frames)
 
     def forward(self, batch: dict[str, Tensor]) -> Tensor:
         """Controls (B, 4) of a driving batch, float32 (also under bf16 autocast)."""
@@ -136,7 +150,8 @@ class AgentTask(BaseTask):
         results = {**self._results("test"), **self.command_errors.totals()}
         self.log_dict({f"test/{k}": v for k, v in results.items()})
         step = self.trained_steps if self.trained_steps is not None else self.global_step
-        head = {"agent": self.hparams.agent, "seed": self.seed, "step": step}
+        trained_on = math.nan if self.train_frames is None else self.train_frames  # NaN: an empty cell
+        head = {"agent": self.hparams.agent, "seed": self.seed, "step": step, "train_frames": trained_on}
         rows = [{**head, "town": ALL_TOWNS, **results}]
         for town in self.towns:  # the paper's test set mixes both towns; apart, the new one says if agents generalise
             per_town = {**self.town_errors.results(town), **self.town_command_errors.totals(f"{town}/")}

@@ -1,0 +1,18 @@
+# gazeattn drive --config configs/study/drive.yaml (closed loop, docs/driving.md): the study pipeline's drive
+# stage, at the largest training-set size only (240 files, 48,000 frames): its 6 agents x 5 seeds, the expert
+# (upper bound) and the image-blind agent (lower bound; SeqTrain's per-command means: the same 240 files).
+# The two short tasks (straight, one_turn) in CoRL2017's four conditions, 3 episodes a cell: 24 episodes per seed,
+# 120 per agent over its 5 seeds (768 in all, about 12 minutes on 2 cores with 2 workers, scaled from the demo's
+# 136 in ~2 minutes). With 120 episodes on each side the binomial part of a success rate's difference to raw is
+# about ±13 points (95%, at 50% success); the seeds' spread adds to it, and the report's interval (two-level:
+# seeds, then episodes) says how much. Each agent's first episode goes to videos/ as MP4.
+agents: [expert, blind, "lightning_logs/study/agents/files240/*/seed*"]
+gaze: lightning_logs/study/gaze/intention     # its model gives hard, soft and dual their maps, online
+corl2017: data/study/corl2017                 # the blind agent's per-command means (SeqTrain)
+synth: configs/study/synth.yaml
+tasks: [straight, one_turn]
+conditions: [training, new_weather, new_town, new_town_weather]
+episodes: 3
+out: lightning_logs/study/drive
+workers: 2
+videos: true
