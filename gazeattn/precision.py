@@ -9,19 +9,31 @@ AMX-BF16): the gaze models' C3D convs (fp32 step 1.5-1.6x in channels-last-3d; b
 where it gained nothing consistent (demo width within 3%; paper width -12% to +10%; batch norm over 4
 channels runs 3-4x slower in it).
 Unmeasured devices keep the default format.
+
+Training in fp32 on a CPU (machines without native bf16, or `--trainer.precision 32-true`), the agents also get
+(measured on a 2-core AMD EPYC Zen 3, AVX2 only, benchmarks/bench_agent_step.py): batch norm over fewer than
+NARROW_CHANNELS channels computed on contiguous (NCHW) activations, and Adam's fused CPU kernel. The loaders'
+frames are channels-last, so otherwise the whole conv stack runs channels-last, where batch norm over the demo
+width's 4 channels took 3-4x its NCHW time (demo step 1.13-1.18x faster; the paper width has no such layer).
+Torch's default Adam on a CPU loops over the parameters, ~12 kernels each: the step alone took 28 ms at paper
+width (2 threads) and 2.8 ms at demo width, fused 4.6 and 0.5 ms. Both: demo step 1.17-1.25x.
+The bf16 path (AMX / AVX512-BF16, measured on another machine) is left as it was.
 """
 
 from __future__ import annotations
 
+import functools
+import weakref
 from dataclasses import dataclass
 from typing import Literal
 
 import torch
-from torch import nn
+from torch import Tensor, nn
 
 ModelKind = Literal["agent", "gaze"]
 BF16, FP32 = "bf16-mixed", "32-true"
 AUTO = "auto"  # Lightning's accelerator name for "whatever this machine has"
+NARROW_CHANNELS = 16  # batch norm over fewer channels runs on contiguous activations (fp32 agents on a CPU)
 
 
 def _capabilities() -> dict[str, bool]:
@@ -103,22 +115,59 @@ def channels_last_for(accelerator: str = AUTO, model: ModelKind = "agent") -> bo
     return model == "gaze" and device_type(accelerator) == "cpu" and cpu_bf16_native()
 
 
+def _fp32_cpu_agent(accelerator: str, model: ModelKind, precision: str) -> bool:
+    return model == "agent" and device_type(accelerator) == "cpu" and precision == FP32
+
+
+@functools.cache
+def cpu_fused_adam_available() -> bool:
+    """Whether this torch has Adam's fused CPU kernel (torch 2.4 and later)."""
+    try:
+        torch.optim.Adam([nn.Parameter(torch.zeros(1))], fused=True)
+    except (RuntimeError, TypeError, ValueError):
+        return False
+    return True
+
+
+def fused_adam_for(accelerator: str = AUTO, model: ModelKind = "agent", precision: str | None = None) -> bool:
+    """Whether Adam should run fused: for an agent trained in fp32 on a CPU (`precision`: the fit's, by default
+    the machine's choice), where this torch has the kernel; elsewhere torch's default implementation."""
+    precision = precision_for(accelerator, model) if precision is None else precision
+    return _fp32_cpu_agent(accelerator, model, precision) and cpu_fused_adam_available()
+
+
+def contiguous_batch_norm_for(accelerator: str = AUTO, model: ModelKind = "agent", precision: str | None = None) -> int:
+    """Batch norm layers with fewer channels than this compute on contiguous activations (0: none): NARROW_CHANNELS
+    for an agent trained in fp32 on a CPU (`precision`: the fit's, by default the machine's choice)."""
+    precision = precision_for(accelerator, model) if precision is None else precision
+    return NARROW_CHANNELS if _fp32_cpu_agent(accelerator, model, precision) else 0
+
+
 @dataclass(frozen=True)
 class Choice:
-    """A fit's numerics: the Lightning precision string and whether the model goes channels-last."""
+    """A fit's numerics and kernels: the Lightning precision string, whether the model goes channels-last, whether
+    Adam runs fused, and below how many channels batch norm runs on contiguous activations (0: never)."""
 
     precision: str
     channels_last: bool
+    fused_adam: bool = False
+    contiguous_batch_norm_below: int = 0
 
     def __str__(self) -> str:
-        return f"{self.precision}{' + channels-last' if self.channels_last else ''}"
+        extras = [" + channels-last" * self.channels_last, " + fused Adam" * self.fused_adam,
+                  f" + NCHW batch norm under {self.contiguous_batch_norm_below} channels" * bool(
+                      self.contiguous_batch_norm_below)]
+        return self.precision + "".join(extras)
 
 
-def choose(accelerator: str = AUTO, model: ModelKind = "agent") -> Choice:
-    """The precision and memory format for training `model` ("agent" or "gaze") on `accelerator`."""
+def choose(accelerator: str = AUTO, model: ModelKind = "agent", precision: str | None = None) -> Choice:
+    """The precision, memory format and kernels for training `model` ("agent" or "gaze") on `accelerator`
+    (`precision`: the fit's where it is set, else this machine's choice)."""
     if model not in ("agent", "gaze"):
         raise ValueError(f"model: expected 'agent' or 'gaze', got {model!r}")
-    return Choice(precision_for(accelerator, model), channels_last_for(accelerator, model))
+    precision = precision_for(accelerator, model) if precision is None else precision
+    return Choice(precision, channels_last_for(accelerator, model), fused_adam_for(accelerator, model, precision),
+                  contiguous_batch_norm_for(accelerator, model, precision))
 
 
 def to_channels_last(module: nn.Module) -> nn.Module:
@@ -132,4 +181,22 @@ def to_channels_last(module: nn.Module) -> nn.Module:
             m.to(memory_format=torch.channels_last)
         elif isinstance(m, nn.Conv3d):
             m.to(memory_format=torch.channels_last_3d)
+    return module
+
+
+_CONTIGUOUS_BATCH_NORMS: weakref.WeakSet[nn.Module] = weakref.WeakSet()  # the layers given the hook below
+
+
+def _contiguous_input(module: nn.Module, args: tuple[Tensor, ...]) -> tuple[Tensor, ...]:
+    return (args[0].contiguous(), *args[1:])
+
+
+def contiguous_batch_norm(module: nn.Module, below: int) -> nn.Module:
+    """Have every BatchNorm2d of `module` with fewer than `below` channels compute on contiguous (NCHW) activations
+    (a forward pre-hook; in place, once per layer). The values are batch norm's, up to float rounding: only the
+    order of its sums changes. The convolution after such a layer then runs NCHW too (its weight is NCHW)."""
+    for m in module.modules():
+        if isinstance(m, nn.BatchNorm2d) and m.num_features < below and m not in _CONTIGUOUS_BATCH_NORMS:
+            m.register_forward_pre_hook(_contiguous_input)
+            _CONTIGUOUS_BATCH_NORMS.add(m)
     return module

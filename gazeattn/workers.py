@@ -66,6 +66,18 @@ def adopt_job_share() -> None:
         die_with_parent(int(parent))
 
 
+HUGE_PAGES_ENV = "THP_MEM_ALLOC_ENABLE"  # torch's: CPU tensors of 2 MB or more on transparent huge pages (Linux)
+
+
+def use_huge_pages() -> None:
+    """Have torch put its large CPU tensors on transparent huge pages (unless the environment already says; torch
+    reads it at its first allocation, so call this before any, and the processes this one starts inherit it).
+    A paper-width agent step frees and maps again ~0.5 GB of activations (each over glibc's 32 MB mmap limit):
+    ~125,000 page faults a step in 4 KB pages, ~8,000 in huge pages (benchmarks/bench_agent_step.py).
+    Where the kernel has huge pages off, or off Linux, nothing changes."""
+    os.environ.setdefault(HUGE_PAGES_ENV, "1")
+
+
 def core_sets(jobs: int) -> list[list[int]]:
     """The available cores split into `jobs` disjoint sets of equal size (the remainder left idle): each
     concurrent job gets one, so none is oversubscribed."""

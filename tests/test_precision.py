@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import pytest
 import torch
 from lightning.pytorch import Trainer
@@ -36,10 +38,12 @@ def gpu(monkeypatch):
     return set_gpu
 
 
-def test_a_cpu_without_native_bf16_keeps_fp32(cpu):
+def test_a_cpu_without_native_bf16_keeps_fp32_with_fused_adam_and_nchw_narrow_batch_norm_for_the_agents(cpu):
     cpu(amx=False, avx512_bf16=False)
     assert precision_for("cpu") == "32-true" and precision_for("auto") == "32-true"
-    assert choose("cpu", "agent") == Choice("32-true", False) and choose("cpu", "gaze") == Choice("32-true", False)
+    fused = precision.cpu_fused_adam_available()
+    assert choose("cpu", "agent") == Choice("32-true", False, fused, precision.NARROW_CHANNELS)
+    assert choose("cpu", "gaze") == Choice("32-true", False)  # the gaze models as before
 
 
 @pytest.mark.parametrize(("amx", "avx512_bf16"), [(True, False), (False, True), (True, True)])
@@ -48,6 +52,8 @@ def test_amx_or_avx512_bf16_gives_the_agents_bf16_mixed_and_the_gaze_models_chan
     assert precision_for("cpu") == "bf16-mixed" and precision_for("cpu", "gaze") == "32-true"
     assert choose("cpu", "agent") == Choice("bf16-mixed", False) and choose("auto", "gaze") == Choice("32-true", True)
     assert str(choose("cpu", "gaze")) == "32-true + channels-last" and str(choose("cpu")) == "bf16-mixed"
+    # the bf16 path is as it was; an fp32 fit asked for on such a CPU gets the fp32 kernels
+    assert choose("cpu", "agent", "32-true").contiguous_batch_norm_below == precision.NARROW_CHANNELS
 
 
 def test_no_bf16_without_onednn(cpu):
@@ -151,3 +157,114 @@ def test_the_cli_keeps_the_gaze_models_in_fp32(tmp_path, monkeypatch):
     cli = lightning_main([*fit_configs("gaze/rgb_branch"), "--data.init_args.cache", str(cache),
                           "--trainer.logger", "false"], run=False)
     assert cli.trainer.precision == "32-true"
+
+
+def _loader_batch(b: int = 8, seed: int = 0) -> dict[str, torch.Tensor]:
+    """An agents' batch whose frames are channels-last, as the driving loaders deliver them."""
+    g = torch.Generator().manual_seed(seed)
+    frames = torch.rand(b, 88, 200, 3, generator=g).permute(0, 3, 1, 2)
+    return {"image": frames, "speed": torch.rand(b, 1, generator=g), "command": torch.arange(b) % 5,
+            "target": torch.rand(b, 4, generator=g)}
+
+
+def _train(model: torch.nn.Module, optimizer: torch.optim.Optimizer, steps: int) -> list[float]:
+    """`steps` Adam steps of the agents' loss on seeded loader batches (in the model's dtype): the losses."""
+    from gazeattn.metrics.control import task_weighted_mse
+
+    dtype, losses = next(model.parameters()).dtype, []
+    for i in range(steps):
+        torch.manual_seed(i)  # the same dropout masks in every run
+        batch = {k: v.to(dtype) if v.is_floating_point() else v for k, v in _loader_batch(seed=i).items()}
+        loss = task_weighted_mse(model(batch), batch["target"])
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(float(loss.detach()))
+    return losses
+
+
+def test_nchw_narrow_batch_norm_gives_the_same_loss_and_gradients():
+    """The same loss, gradients and running statistics as the plain (channels-last) stack, up to float rounding:
+    each fp32 path against the float64 one, the NCHW path at least as close as the plain one (with one thread
+    the channels-last batch norm's sums are the less exact: 2e-3 off on the first conv's weight gradient)."""
+    torch.manual_seed(0)
+    plain = CIL(width=0.125)  # batch norm over 4, 4, 8, 8, 16, 16, 32, 32 channels
+    exact = copy.deepcopy(plain).double()
+    tuned = precision.contiguous_batch_norm(copy.deepcopy(plain), precision.NARROW_CHANNELS)
+    precision.contiguous_batch_norm(tuned, precision.NARROW_CHANNELS)  # a second call adds nothing
+    assert [len(m._forward_pre_hooks) for m in tuned.modules() if isinstance(m, torch.nn.BatchNorm2d)] == \
+        [1, 1, 1, 1, 0, 0, 0, 0]
+    batch = _loader_batch()
+    with torch.no_grad():
+        x = tuned.convs[0](batch["image"])
+        assert x.is_contiguous(memory_format=torch.channels_last)  # the stack would run channels-last
+        assert tuned.convs[1].eval()(x).is_contiguous()  # its batch norm runs NCHW
+        tuned.convs[1].train()
+    losses = []
+    for model in (exact, plain, tuned):
+        torch.manual_seed(1)  # the same dropout masks
+        b = {k: v.to(next(model.parameters()).dtype) if v.is_floating_point() else v for k, v in batch.items()}
+        loss = ((model(b) - b["target"]) ** 2).mean()
+        loss.backward()
+        losses.append(float(loss.detach()))
+    assert losses[1] == pytest.approx(losses[0], rel=1e-5) and losses[2] == pytest.approx(losses[0], rel=1e-5)
+    for name, e, p, q in zip(dict(exact.named_parameters()), exact.parameters(), plain.parameters(),
+                             tuned.parameters(), strict=True):
+        scale = max(float(e.grad.abs().max()), 1.0)  # conv biases before batch norm: true gradient 0, noise in fp32
+        err_plain, err_tuned = (float((g.grad.double() - e.grad).abs().max()) for g in (p, q))
+        assert err_tuned <= max(2 * err_plain, 1e-4 * scale), (name, err_plain, err_tuned)
+    for e, p, q in zip(exact.buffers(), plain.buffers(), tuned.buffers(), strict=True):  # the running statistics
+        torch.testing.assert_close(q.to(e.dtype), e, rtol=1e-4, atol=1e-5)
+        torch.testing.assert_close(p.to(e.dtype), e, rtol=1e-4, atol=1e-5)
+
+
+def test_the_fp32_cpu_choice_trains_like_the_plain_step():
+    """Fused Adam and NCHW narrow batch norm (what a CPU without native bf16 gets) give the plain step's losses,
+    weights and trained controls, up to float rounding: no further from the plain run than the plain run on two
+    threads is from itself on one, and no further from a float64 run than the plain one."""
+    if not precision.cpu_fused_adam_available():
+        pytest.skip("this torch has no fused Adam on the CPU")
+    torch.manual_seed(0)
+    plain = CIL(width=0.125)
+    exact, other_threads = copy.deepcopy(plain).double(), copy.deepcopy(plain)
+    tuned = precision.contiguous_batch_norm(copy.deepcopy(plain), precision.NARROW_CHANNELS)
+    steps, lr, threads = 4, 2e-4, torch.get_num_threads()
+    expected = _train(plain, torch.optim.Adam(plain.parameters(), lr=lr), steps)
+    got = _train(tuned, torch.optim.Adam(tuned.parameters(), lr=lr, fused=True), steps)
+    _train(exact, torch.optim.Adam(exact.parameters(), lr=lr), steps)
+    torch.set_num_threads(1 if threads > 1 else 2)
+    try:
+        _train(other_threads, torch.optim.Adam(other_threads.parameters(), lr=lr), steps)
+    finally:
+        torch.set_num_threads(threads)
+    assert got == pytest.approx(expected, rel=1e-4)
+    for (name, p), q in zip(plain.named_parameters(), tuned.parameters(), strict=True):
+        # Adam scales a gradient's rounding noise to steps of up to lr where the gradient is ~0 (the conv biases
+        # before batch norm, whose true gradient is 0; dead channels): no weight moves further apart than that
+        torch.testing.assert_close(q, p, rtol=1e-4, atol=2 * steps * lr, msg=lambda m, name=name: f"{name}: {m}")
+    held_out = _loader_batch(seed=99)
+    with torch.no_grad():  # the trained agents' controls (eval: running statistics, no dropout)
+        out = {name: model.eval()(held_out).double() for name, model in
+               (("plain", plain), ("tuned", tuned), ("threads", other_threads))}
+        out["exact"] = exact.eval()({k: v.double() if v.is_floating_point() else v for k, v in held_out.items()})
+    apart = {f"{a} - {b}": float((out[a] - out[b]).abs().max())
+             for a, b in (("tuned", "plain"), ("threads", "plain"), ("tuned", "exact"), ("plain", "exact"))}
+    assert apart["tuned - plain"] <= max(2 * apart["threads - plain"], 1e-5), apart
+    assert apart["tuned - exact"] <= max(2 * apart["plain - exact"], 1e-5), apart
+
+
+@pytest.mark.parametrize("fit_precision", ["32-true", "bf16-mixed"])
+def test_the_task_applies_the_choice_of_its_device_and_precision(fit_precision):
+    from gazeattn.tasks.agent import AgentTask
+
+    task = AgentTask(CIL(width=0.125))
+    task.trainer = Trainer(accelerator="cpu", precision=fit_precision, logger=False, enable_progress_bar=False,
+                           enable_model_summary=False, enable_checkpointing=False)
+    task.setup("fit")
+    optimizer = task.configure_optimizers()
+    hooked = [bool(m._forward_pre_hooks) for m in task.model.modules() if isinstance(m, torch.nn.BatchNorm2d)]
+    if fit_precision == "32-true":
+        assert hooked == [True] * 4 + [False] * 4
+        assert bool(optimizer.defaults.get("fused")) == precision.cpu_fused_adam_available()
+    else:  # the bf16 path as it was
+        assert not any(hooked) and not optimizer.defaults.get("fused")

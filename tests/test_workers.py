@@ -20,3 +20,12 @@ def test_available_cores_is_the_affinity_mask():
     if hasattr(os, "sched_getaffinity"):
         assert workers.available_cores() == len(os.sched_getaffinity(0))
     assert workers.available_cores() >= 1
+
+
+def test_huge_pages_are_asked_of_torch_unless_the_environment_says(monkeypatch):
+    monkeypatch.delenv(workers.HUGE_PAGES_ENV, raising=False)
+    workers.use_huge_pages()
+    assert os.environ[workers.HUGE_PAGES_ENV] == "1"
+    monkeypatch.setenv(workers.HUGE_PAGES_ENV, "0")  # a user who turned them off keeps them off
+    workers.use_huge_pages()
+    assert os.environ[workers.HUGE_PAGES_ENV] == "0"

@@ -6,8 +6,8 @@
 - the run folder, where `gazeattn test` writes its rows: the folder of the checkpoint under test when it lies
   in a run's `checkpoints/`, else the logger's (gazeattn.runs), written by rank 0 alone;
 - Adam over the trainable parameters, with the scheduler a subclass gives in `lr_scheduler`;
-- the model's memory format: channels-last where `gazeattn.precision` measured it to pay for this kind of
-  model (`model_kind`) on the training device.
+- the model's memory format and kernels as `gazeattn.precision` chooses for this kind of model (`model_kind`),
+  the training device and the fit's precision: channels-last, fused Adam, batch norm on contiguous activations.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from lightning.pytorch import LightningModule
 from torch import nn
 
 from gazeattn.data.resumable import reseed, run_seed
-from gazeattn.precision import ModelKind, channels_last_for, to_channels_last
+from gazeattn.precision import Choice, ModelKind, choose, contiguous_batch_norm, to_channels_last
 from gazeattn.runs import trainer_run_dir
 
 SEED_KEY = "seed"  # checkpoint key of the training seed
@@ -40,8 +40,17 @@ class BaseTask(LightningModule):
     def setup(self, stage: str) -> None:
         if stage == "fit" or self.seed is None:
             self.seed = run_seed(None)
-        if self._trainer is not None and channels_last_for(self.trainer.strategy.root_device.type, self.model_kind):
+        choice = self.choice()
+        if choice is not None and choice.channels_last:
             to_channels_last(self.model)
+        if choice is not None and choice.contiguous_batch_norm_below:
+            contiguous_batch_norm(self.model, choice.contiguous_batch_norm_below)
+
+    def choice(self) -> Choice | None:
+        """`gazeattn.precision`'s choice for this model on the trainer's device at its precision (None: no trainer)."""
+        if self._trainer is None:
+            return None
+        return choose(self.trainer.strategy.root_device.type, self.model_kind, self.trainer.precision)
 
     def on_train_batch_start(self, batch: Any, batch_idx: int) -> None:
         reseed(self.global_step)  # dropout as a function of (seed, step): a resumed run repeats the masks
@@ -76,6 +85,9 @@ class BaseTask(LightningModule):
         params = self.trainable_parameters()
         if not params:  # nothing to train (the mean map): `fit` with 0 steps, or test only
             return None
-        optimizer = torch.optim.Adam(params, lr=self.hparams.lr, weight_decay=self.hparams.get("weight_decay", 0.0))
+        choice = self.choice()
+        fused = {"fused": True} if choice is not None and choice.fused_adam else {}  # else torch's default
+        optimizer = torch.optim.Adam(params, lr=self.hparams.lr, weight_decay=self.hparams.get("weight_decay", 0.0),
+                                     **fused)
         scheduler = self.lr_scheduler(optimizer)
         return optimizer if scheduler is None else {"optimizer": optimizer, "lr_scheduler": scheduler}
