@@ -23,7 +23,6 @@ The bf16 path (AMX / AVX512-BF16, measured on another machine) is left as it was
 from __future__ import annotations
 
 import functools
-import weakref
 from dataclasses import dataclass
 from typing import Literal
 
@@ -184,19 +183,17 @@ def to_channels_last(module: nn.Module) -> nn.Module:
     return module
 
 
-_CONTIGUOUS_BATCH_NORMS: weakref.WeakSet[nn.Module] = weakref.WeakSet()  # the layers given the hook below
-
-
 def _contiguous_input(module: nn.Module, args: tuple[Tensor, ...]) -> tuple[Tensor, ...]:
     return (args[0].contiguous(), *args[1:])
 
 
 def contiguous_batch_norm(module: nn.Module, below: int) -> nn.Module:
     """Have every BatchNorm2d of `module` with fewer than `below` channels compute on contiguous (NCHW) activations
-    (a forward pre-hook; in place, once per layer). The values are batch norm's, up to float rounding: only the
-    order of its sums changes. The convolution after such a layer then runs NCHW too (its weight is NCHW)."""
+    (a forward pre-hook; in place, once per layer, copies included). The values are batch norm's, up to float
+    rounding: only the order of its sums changes. The convolution after such a layer then runs NCHW too (its
+    weight is NCHW)."""
     for m in module.modules():
-        if isinstance(m, nn.BatchNorm2d) and m.num_features < below and m not in _CONTIGUOUS_BATCH_NORMS:
+        if isinstance(m, nn.BatchNorm2d) and m.num_features < below and \
+                _contiguous_input not in m._forward_pre_hooks.values():
             m.register_forward_pre_hook(_contiguous_input)
-            _CONTIGUOUS_BATCH_NORMS.add(m)
     return module
