@@ -249,7 +249,7 @@ def read_test_frames(run: str | Path) -> dict[str, np.ndarray]:
     path = Path(run) / TEST_FRAMES
     if not path.is_file():
         raise DataError(path, "missing: run `gazeattn test` on this agent first")
-    with np.load(path) as f:
+    with np.load(path, allow_pickle=False) as f:
         return {k: f[k] for k in f.files}
 
 
@@ -276,7 +276,7 @@ def read_test_scores(run: str | Path) -> dict[str, np.ndarray]:
     path = Path(run) / TEST_SCORES
     if not path.is_file():
         raise DataError(path, "missing: run `gazeattn test` on this gaze model first")
-    with np.load(path) as f:
+    with np.load(path, allow_pickle=False) as f:
         return {k: f[k] for k in f.files}
 
 

@@ -71,6 +71,9 @@ def test_every_loader_in_the_package_is_pickle_free():
         if func.startswith("subprocess."):  # the pipeline's jobs: this Python on an argument list, never a shell
             assert name == "pipeline.py" and "[sys.executable, " in line and "shell" not in line, (name, line)
             continue
+        if func in ("np.load", "numpy.load"):  # npz archives of plain arrays (per-frame test errors)
+            assert "allow_pickle=False" in line, (name, line)
+            continue
         assert func == "torch.load" and "weights_only=True" in line, (name, line)
 
 
