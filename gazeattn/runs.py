@@ -239,18 +239,12 @@ def write_test_frames(folder: str | Path, frames: Mapping[str, np.ndarray], town
     arrays = {"ae": np.asarray(frames["ae"], np.float64), "se": np.asarray(frames["se"], np.float64),
               "command": np.asarray(frames["command"], np.int64), "town": np.asarray(frames["town"], np.int64),
               "towns": np.asarray(list(towns), dtype=str)}
-    with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        np.savez_compressed(f, **arrays)
-    return path
+    return _write_npz(path, arrays)
 
 
 def read_test_frames(run: str | Path) -> dict[str, np.ndarray]:
     """The arrays of a run's test_frames.npz (see `write_test_frames`); DataError if the run has none."""
-    path = Path(run) / TEST_FRAMES
-    if not path.is_file():
-        raise DataError(path, "missing: run `gazeattn test` on this agent first")
-    with np.load(path, allow_pickle=False) as f:
-        return {k: f[k] for k in f.files}
+    return _read_npz(Path(run) / TEST_FRAMES, "agent")
 
 
 def write_test_scores(folder: str | Path, scores: Mapping[str, np.ndarray], episodes: Sequence[str] = ()) -> Path:
@@ -266,16 +260,25 @@ def write_test_scores(folder: str | Path, scores: Mapping[str, np.ndarray], epis
               "episode": np.asarray(scores.get("episode", unknown), np.int64),
               "frame": np.asarray(scores.get("frame", unknown), np.int64),
               "episodes": np.asarray(list(episodes), dtype=str)}
+    return _write_npz(path, arrays)
+
+
+def read_test_scores(run: str | Path) -> dict[str, np.ndarray]:
+    """The arrays of a gaze run's test_scores.npz (see `write_test_scores`); DataError if the run has none."""
+    return _read_npz(Path(run) / TEST_SCORES, "gaze model")
+
+
+def _write_npz(path: Path, arrays: Mapping[str, np.ndarray]) -> Path:
+    """`arrays` as a compressed npz at `path`, written atomically."""
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
         np.savez_compressed(f, **arrays)
     return path
 
 
-def read_test_scores(run: str | Path) -> dict[str, np.ndarray]:
-    """The arrays of a gaze run's test_scores.npz (see `write_test_scores`); DataError if the run has none."""
-    path = Path(run) / TEST_SCORES
+def _read_npz(path: Path, model: str) -> dict[str, np.ndarray]:
+    """The arrays of a run's npz (plain arrays, no pickles); DataError naming what to run if it is missing."""
     if not path.is_file():
-        raise DataError(path, "missing: run `gazeattn test` on this gaze model first")
+        raise DataError(path, f"missing: run `gazeattn test` on this {model} first")
     with np.load(path, allow_pickle=False) as f:
         return {k: f[k] for k in f.files}
 
