@@ -3,7 +3,9 @@
 A reader is a function `open_episodes(root) -> list[Episode]` (registered in `READERS`) that checks the
 tables and file lists up front (so bad input fails before anything is written) and reads pixels lazily.
 Ground truth comes either as 3-D gaze (`gaze`, projected by `gazeattn.fixations`) or as ready maps (`maps`).
-A new data set is one new file with one such function.
+With maps, the fixation points of NSS, IG and AUC-Judd come from the data set's own fixation files
+(`fixations`), or are marked as not available (`has_fixations=False`), or, where a reader says neither, are
+the map's peak (DR(eye)VE). A new data set is one new file with one such function.
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ class Episode:
     frames: Callable[[], Iterator[np.ndarray]]  # yields (H, W, 3) uint8 RGB, N of them
     gaze: Gaze | None = None  # 3-D gaze (recordings) ...
     maps: Callable[[], Iterator[np.ndarray]] | None = None  # ... or (H, W) float maps >= 0 (DR(eye)VE)
+    fixations: Callable[[], Iterator[np.ndarray]] | None = None  # with maps: each frame's fixated pixels (k, 2) (u, v)
+    has_fixations: bool = True  # with maps and no `fixations`: False = no fixation points (NSS, IG, AUC-Judd n/a)
     speed: np.ndarray | None = None  # (N,) forward speed, m/s
     split: str | None = None  # the data set's default split ("train"/"test"), if it has one
     meta: dict = field(default_factory=dict)
@@ -57,6 +61,7 @@ class Episode:
 READERS: dict[str, str] = {
     "recording": "gazeattn.data.recording:open_episodes",
     "dreyeve": "gazeattn.data.dreyeve:open_episodes",
+    "dreyevr": "gazeattn.data.readers.dreyevr:open_episodes",
 }
 
 

@@ -1,4 +1,4 @@
-"""`gazeattn prepare`: recordings (or DR(eye)VE) -> the gaze cache of docs/cache.md.
+"""`gazeattn prepare`: recordings (or DR(eye)VE, DReyeVR, BDD-A, DADA-2000) -> the gaze cache of docs/cache.md.
 
 Per episode: frames at the full and coarse sizes, Farneback flow on the full-size frames (and resized to the
 coarse size), the sum-normalised fixation map of every frame, the window's gaze points, empty flag,
@@ -97,15 +97,49 @@ def _gaze_chunks(ep: Episode, full: int, sigma: float, window: int):
         yield maps.astype(np.float32), empty, (uv[sl] * scale).astype(np.float32), np.asarray(valid[sl], bool)
 
 
-def _map_chunks(ep: Episode, full: int, window: int):
-    """Like _gaze_chunks for data sets that give maps: the map's maximum pixel is its one fixation point."""
+def fixation_source(ep: Episode) -> str:
+    """Where the cache's fixation points of an episode come from: 'gaze' (projected), 'points' (the data set's
+    fixation files), 'map_peak' (the map's maximum: DR(eye)VE) or 'none' (NSS, IG, AUC-Judd not available)."""
+    if ep.gaze is not None:
+        return "gaze"
+    if ep.fixations is not None:
+        return "points"
+    return "map_peak" if ep.has_fixations else "none"
+
+
+def _frame_points(pts: np.ndarray, ep: Episode, full: int, k: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """A frame's fixated pixels (m, 2) in source pixels -> (uv (k, 2) at full size, valid (k,), points dropped).
+
+    More than k points (the window's slots) keep k of them spread evenly over the reader's order."""
+    pts = np.asarray(pts, np.float64).reshape(-1, 2)
+    dropped = max(0, len(pts) - k)
+    if dropped:
+        pts = pts[np.linspace(0, len(pts) - 1, k).round().astype(int)]
+    uv, valid = np.zeros((k, 2), np.float32), np.zeros(k, bool)
+    uv[: len(pts)] = pts * np.array([full / ep.width, full / ep.height])
+    valid[: len(pts)] = np.isfinite(pts).all(axis=1)
+    return uv, valid, dropped
+
+
+def _map_chunks(ep: Episode, full: int, window: int, source: str, dropped: list[int]):
+    """Like _gaze_chunks for data sets that give maps; the fixation points as `source` says (fixation_source):
+    'points' the data set's own (more than 2w+1 in a frame: `dropped` counts the rest), 'map_peak' the map's
+    maximum pixel in the window's centre slot, 'none' no points."""
     maps, empties, uvs, valids = [], [], [], []
     k = 2 * window + 1
-    for m in ep.maps():
+    points = iter(ep.fixations()) if source == "points" else None
+    for t, m in enumerate(ep.maps()):
         m = np.clip(layout.resize_frame(np.asarray(m, np.float32), full), 0.0, None).astype(np.float64)
         s = m.sum()
         uv, valid = np.zeros((k, 2), np.float32), np.zeros(k, bool)
-        if s > 0:
+        if points is not None:
+            pts = next(points, None)
+            if pts is None:
+                raise DataError(ep.name, f"fixation points end at frame {t} of {ep.num_frames}")
+            if s > 0:
+                uv, valid, cut = _frame_points(pts, ep, full, k)
+                dropped[0] += cut
+        elif source == "map_peak" and s > 0:
             y, x = np.unravel_index(int(np.argmax(m)), m.shape)
             uv[window] = (x + 0.5, y + 0.5)
             valid[window] = True
@@ -141,10 +175,11 @@ def _write_episode(ep: Episode, path: Path, settings: dict, progress) -> None:
                 progress(PROGRESS_EVERY)
         if count != n:
             raise DataError(path, f"episode {ep.name!r}: read {count} frames, expected {n}")
+        source, dropped = fixation_source(ep), [0]
         chunks = (
             _gaze_chunks(ep, full, settings["sigma"], window)
             if ep.gaze is not None
-            else _map_chunks(ep, full, window)
+            else _map_chunks(ep, full, window, source, dropped)
         )
         empty = np.zeros(n, bool)
         map_sum = np.zeros((full, full), np.float64)
@@ -178,6 +213,8 @@ def _write_episode(ep: Episode, path: Path, settings: dict, progress) -> None:
                 "height": ep.height,
                 "empty_frames": int(empty.sum()),
                 "lost_gaze_frames": lost,
+                "fixations": source,
+                "fixation_points_dropped": dropped[0],
                 "traffic_frames": int((~ep.driving).sum()),
                 "command_frames": json.dumps([int((ep.commands == i).sum()) for i in range(len(COMMANDS))]),
             }
@@ -290,6 +327,9 @@ def summarise(index: dict) -> dict:
         "traffic_pct": pct(traffic),
         "driving_frames": frames - traffic,
         "frames_per_command": {c: sum(e["command_frames"][c] for e in eps) for c in COMMANDS},
+        "episodes_per_fixation_source": {
+            k: sum(e.get("fixations") == k for e in eps) for k in sorted({e.get("fixations") for e in eps} - {None})
+        },
         "frames_per_split": {
             str(s): sum(e["frames"] for e in eps if e["split"] == s)
             for s in sorted({str(e["split"]) for e in eps})
@@ -312,6 +352,7 @@ def _finish(cache: Path, names: list[str], splits: dict, settings: dict, flow_sc
                 "frames": int(a["frames"]),
                 "empty_frames": int(a["empty_frames"]),
                 "lost_gaze_frames": int(a["lost_gaze_frames"]),
+                "fixations": str(a.get("fixations", "gaze" if a["source"] == "recording" else "map_peak")),
                 "traffic_frames": int(a["traffic_frames"]),
                 "command_frames": dict(zip(COMMANDS, json.loads(a["command_frames"]), strict=True)),
                 "split": splits[name],
@@ -354,6 +395,10 @@ def _print_summary(s: dict) -> None:
     )
     print("frames per command: " + ", ".join(f"{c} {n}" for c, n in s["frames_per_command"].items()))
     print("frames per split: " + ", ".join(f"{k} {n}" for k, n in s["frames_per_split"].items()))
+    sources = s.get("episodes_per_fixation_source", {})
+    if sources:
+        line = "fixation points (episodes): " + ", ".join(f"{k} {n}" for k, n in sources.items())
+        print(line + ("; NSS, IG and AUC-Judd are not available on the 'none' ones" if "none" in sources else ""))
 
 
 def prepare(
@@ -377,10 +422,13 @@ def prepare(
     """Prepare the gaze cache of `root` (read by `reader`) into `cache`; returns the summary once all episodes are done.
 
     Args:
-        root: data folder (`<root>/recordings/<episode>/` for 'recording', `<root>/NN/` for 'dreyeve').
+        root: data folder (`<root>/recordings/<episode>/` for 'recording', `<root>/NN/` for 'dreyeve', the
+            data set's folder as it ships for the others).
         cache: output folder: episodes/<episode>.h5, index.json, mean_map.h5, summary.json.
-        reader: 'recording' or 'dreyeve'.
-        reader_options: keyword arguments of the reader (dreyeve: sequences: [1, 2, ...]).
+        reader: a key of `gazeattn.data.episodes.READERS`: 'recording', 'dreyeve', 'dreyevr', 'bdda', 'dada'
+            (docs/datasets.md).
+        reader_options: keyword arguments of the reader (dreyeve: sequences: [1, 2, ...]; the others:
+            docs/datasets.md).
         episodes: fnmatch patterns of the episodes to prepare (default: all).
         splits: {train|val|test: [fnmatch patterns]}, val and test winning over train; default: the
             reader's own split (DR(eye)VE 01-37 train). G is the mean fixation map of the train split.
