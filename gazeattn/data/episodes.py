@@ -62,6 +62,7 @@ READERS: dict[str, str] = {
     "recording": "gazeattn.data.recording:open_episodes",
     "dreyeve": "gazeattn.data.dreyeve:open_episodes",
     "dreyevr": "gazeattn.data.readers.dreyevr:open_episodes",
+    "bdda": "gazeattn.data.readers.bdda:open_episodes",
 }
 
 
