@@ -63,6 +63,7 @@ READERS: dict[str, str] = {
     "dreyeve": "gazeattn.data.dreyeve:open_episodes",
     "dreyevr": "gazeattn.data.readers.dreyevr:open_episodes",
     "bdda": "gazeattn.data.readers.bdda:open_episodes",
+    "dada": "gazeattn.data.readers.dada:open_episodes",
 }
 
 
