@@ -18,7 +18,7 @@ FLOORS = [
     {"data", "models"},
     {"synthetic", "tasks", "callbacks"},
     {"driving"},
-    {"reports"},
+    {"reports", "carla"},  # carla: the leaderboard agent, a consumer of driving as the reports are
     {"pipeline", "pipeline_lock", "launcher", "job_process", "fork_server_guard", "cli", "__main__"},  # the entry points call each other
 ]
 FLOOR = {part: k for k, parts in enumerate(FLOORS) for part in parts}
