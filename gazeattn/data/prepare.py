@@ -30,7 +30,7 @@ from gazeattn.io import atomic_path
 from gazeattn.vocab import COMMANDS
 from gazeattn.workers import available_cores, die_with_parent
 
-__all__ = ["prepare", "assign_splits", "summarise"]
+__all__ = ["prepare", "assign_splits", "summarise", "fixation_source"]
 
 SPLITS = ("train", "val", "test")
 CHUNK = 64  # frames of fixation maps computed at once (bounds memory at 448x448)
