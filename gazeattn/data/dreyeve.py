@@ -2,11 +2,14 @@
 
 Each sequence folder holds either the videos `video_garmin.avi` (frames) and `video_saliency.avi`
 (ground-truth maps), or the same unrolled into `frames/%06d.jpg` and `saliency_fix/%06d.png`, plus
-`speed_course_coord.txt` (one row per frame: frame, speed km/h, course deg, lat, lon).
+`speed_course_coord.txt` (one row per frame: frame, speed km/h, course deg w.r.t. north, lat, lon; tab-separated,
+lat and lon only about once a second).
 
 DR(eye)VE gives maps, not gaze: the reader yields the maps (grey level / 255) and no 3-D gaze. It has no
-driving/traffic labels or route commands: every frame is labelled 'driving' with command 'follow'.
-Default split as the data set's authors: sequences 01-37 train, 38-74 test.
+driving/traffic labels (every frame is labelled 'driving') and no route commands: the command of each frame is
+derived from the speed and course (gazeattn.data.commands_from_motion: the path integrated from them at 25 fps,
+the heading change from 10 m behind to 25 m ahead; `left`, `right` or `follow`, never `straight`, as DR(eye)VE
+marks no junctions). Default split as the data set's authors: sequences 01-37 train, 38-74 test.
 """
 
 from __future__ import annotations
@@ -17,12 +20,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from gazeattn.data.commands_from_motion import commands_from_track, track_from_speed_course
 from gazeattn.data.episodes import Episode
 from gazeattn.data.recording import read_rgb
 from gazeattn.errors import DataError
-from gazeattn.vocab import COMMAND_INDEX
 
-__all__ = ["TRAIN_SEQUENCES", "FPS", "open_sequence", "open_episodes"]
+__all__ = ["TRAIN_SEQUENCES", "FPS", "open_sequence", "open_episodes", "commands_from_speed_course"]
 
 TRAIN_SEQUENCES = range(1, 38)
 FPS = 25.0
@@ -73,7 +76,8 @@ def _image_list(folder: Path, ext: str) -> list[Path]:
     return paths
 
 
-def _read_speed(path: Path, frames: int) -> np.ndarray:
+def _read_motion(path: Path, frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """(speed (N,) m/s, course (N,) degrees) from speed_course_coord.txt, one row per frame."""
     if not path.is_file():
         raise DataError(path, "missing file")
     rows = []
@@ -81,15 +85,29 @@ def _read_speed(path: Path, frames: int) -> np.ndarray:
         fields = line.replace(",", " ").split()
         if not fields:
             continue
+        if len(fields) < 3:
+            raise DataError(path, f"line {line_no}: expected frame, speed and course columns, got {line.strip()!r}")
         try:
-            rows.append([float(x) for x in fields[:2]])
+            rows.append([float(x) for x in fields[:3]])
         except ValueError:
             raise DataError(path, f"line {line_no}: not a number: {line.strip()!r}") from None
-        if len(fields) < 2:
-            raise DataError(path, f"line {line_no}: expected frame and speed columns, got {line.strip()!r}")
     if len(rows) != frames:
         raise DataError(path, f"{len(rows)} rows, but the sequence has {frames} frames")
-    return np.asarray(rows)[:, 1] / 3.6  # km/h -> m/s
+    motion = np.asarray(rows)
+    return motion[:, 1] / 3.6, motion[:, 2]  # km/h -> m/s
+
+
+def commands_from_speed_course(speed_mps: np.ndarray, course_deg: np.ndarray, fps: float = FPS) -> np.ndarray:
+    """Command index (N,) of each frame from the per-frame speed (N,) m/s and course (N,) degrees (clockwise
+    from north): the path integrated from them, the heading the course (gazeattn.data.commands_from_motion).
+    A NaN speed counts as standing still; a NaN course holds the last known one (the first known, before it)."""
+    course = np.asarray(course_deg, np.float64)
+    known = np.flatnonzero(np.isfinite(course))
+    if len(known) == 0:
+        raise ValueError("course_deg: no finite course, so no heading to derive commands from")
+    course = course[known[np.clip(np.searchsorted(known, np.arange(len(course)), side="right") - 1, 0, None)]]
+    speed = np.nan_to_num(np.asarray(speed_mps, np.float64), nan=0.0)
+    return commands_from_track(track_from_speed_course(speed, course, fps), course)
 
 
 def open_sequence(folder: str | Path, split: str | None = None) -> Episode:
@@ -141,7 +159,11 @@ def open_sequence(folder: str | Path, split: str | None = None) -> Episode:
             for bgr in _video_frames(saliency, n):
                 yield bgr[..., 0].astype(np.float32) / 255.0
 
-    speed = _read_speed(folder / SPEED_FILE, n)
+    speed, course = _read_motion(folder / SPEED_FILE, n)
+    try:
+        commands = commands_from_speed_course(speed, course)
+    except ValueError as err:
+        raise DataError(folder / SPEED_FILE, str(err)) from None
     return Episode(
         name=f"dreyeve_{folder.name}",
         source="dreyeve",
@@ -149,7 +171,7 @@ def open_sequence(folder: str | Path, split: str | None = None) -> Episode:
         fps=FPS,
         width=width,
         height=height,
-        commands=np.full(n, COMMAND_INDEX["follow"], np.int64),
+        commands=commands,
         driving=np.ones(n, bool),
         frames=frames,
         maps=maps,
