@@ -2,9 +2,12 @@
 
 A run is one folder, `<logs>/<run>` (e.g. `lightning_logs/demo/gaze/rgb_branch`): the logger's `save_dir/name/version`,
 tensorboard events, `config.yaml`, `checkpoints/` (`last.ckpt` and the ModelCheckpoint's kept one), and
-- `table1_row.csv` / `.md`: a gaze model's Table I row (SaliencyTask, `gazeattn test`);
-- `test_scores.npz`: each gaze test frame's KLD and CC, driving flag, command and (where the data module
-  says) its episode and frame (SaliencyTask, `gazeattn test`), what Table I's intervals resample;
+- `table1_row.csv` / `.md`: a gaze model's Table I row (SaliencyTask, `gazeattn test`) on the data set it was
+  trained on; `table1_row.<data set>.csv` / `.md` its row on another data set's test split (`row_suffix`), so
+  each test data set keeps its own row;
+- `test_scores.npz` (`test_scores.<data set>.npz` beside a suffixed row): each gaze test frame's KLD and CC,
+  driving flag, command and (where the data module says) its episode and frame (SaliencyTask, `gazeattn
+  test`), what Table I's intervals resample;
 - `table2_row.csv` / `.md`: an agent's Table II row (AgentTask, `gazeattn test`);
 - `test_frames.npz`: each test frame's task-weighted errors, command and town (AgentTask, `gazeattn test`),
   what the intervals resample;
@@ -20,6 +23,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -58,9 +62,11 @@ TABLE1_COLUMNS = (
     ("auc_driving", "AUC-J driving"),
     ("frames", "frames"),
     ("driving_frames", "driving frames"),
+    ("dataset", "test data"),  # the test split's data set (the cache's readers, GazeDataModule.dataset_name)
 )
 TABLE1_FIELDS = tuple(name for name, _ in TABLE1_COLUMNS)
 TABLE1_COUNTS = ("frames", "driving_frames")
+TABLE1_TEXT = ("model", "dataset")  # the fields that are no numbers
 # Table II row: the agent, its seed, trained steps and the training frames it sampled (DrivingDataModule's
 # train split, `train_files` of it: the study's sizes), the task-weighted errors, the per-task ones, and the
 # task-weighted errors of the row's frames of each command (`none` frames count only in the totals; a command
@@ -115,47 +121,87 @@ def _cell(value: object, count: bool = False) -> str:
         if math.isnan(value):
             return "n/a"
         return f"{value:.0f}" if count else f"{value:.3f}"
-    return str(value)
+    return str(value) or "n/a"
 
 
 def table1_markdown(rows: Sequence[Mapping[str, object]]) -> str:
     """Table I rows (dicts over TABLE1_FIELDS) -> a Markdown table, numbers with 3 decimals."""
     lines = ["| " + " | ".join(h for _, h in TABLE1_COLUMNS) + " |", "|" + "---|" * len(TABLE1_COLUMNS)]
-    lines += ["| " + " | ".join(_cell(row.get(f, float("nan")), f in TABLE1_COUNTS) for f in TABLE1_FIELDS) + " |"
+    lines += ["| " + " | ".join(_cell(row.get(f, "" if f in TABLE1_TEXT else float("nan")), f in TABLE1_COUNTS)
+                                for f in TABLE1_FIELDS) + " |"
               for row in rows]
     return "\n".join(lines) + "\n"
 
 
 def write_table1_csv(path: Path, rows: Sequence[Mapping[str, object]]) -> None:
-    """Table I rows as CSV over TABLE1_FIELDS (missing values NaN), atomically."""
+    """Table I rows as CSV over TABLE1_FIELDS (missing numbers NaN, a missing data set empty), atomically."""
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=TABLE1_FIELDS)
         writer.writeheader()
         for row in rows:
-            writer.writerow({k: row.get(k, float("nan")) for k in TABLE1_FIELDS})
+            writer.writerow({k: row.get(k, "" if k in TABLE1_TEXT else float("nan")) for k in TABLE1_FIELDS})
 
 
-def write_table1_row(folder: str | Path, row: Mapping[str, object]) -> Path:
-    """Write one model's Table I row as `folder/table1_row.csv` and `.md` (atomically); returns the CSV path."""
-    folder = Path(folder)
-    write_table1_csv(folder / TABLE1_ROW, [row])
-    with atomic_path(folder / "table1_row.md") as tmp:
+def row_suffix(dataset: str) -> str:
+    """The file-name suffix of a row on another data set: its name with anything but letters, digits and
+    `+-_` as `_` ("bdda" -> "bdda"); ValueError for an empty name."""
+    suffix = re.sub(r"[^A-Za-z0-9+_-]", "_", dataset)
+    if not suffix:
+        raise ValueError("dataset: a row's data set needs a name")
+    return suffix
+
+
+def _suffixed(folder: str | Path, name: str, suffix: str | None) -> Path:
+    stem, ext = name.split(".")
+    return Path(folder) / (name if suffix is None else f"{stem}.{row_suffix(suffix)}.{ext}")
+
+
+def table1_row_path(folder: str | Path, suffix: str | None = None) -> Path:
+    """`folder/table1_row.csv`, or `folder/table1_row.<suffix>.csv` (a row on another data set)."""
+    return _suffixed(folder, TABLE1_ROW, suffix)
+
+
+def test_scores_path(folder: str | Path, suffix: str | None = None) -> Path:
+    """`folder/test_scores.npz`, or `folder/test_scores.<suffix>.npz` (the frames of a suffixed row)."""
+    return _suffixed(folder, TEST_SCORES, suffix)
+
+
+def suffix_of_row(row_file: str | Path) -> str | None:
+    """The suffix of a Table I row file's name: `table1_row.csv` -> None, `table1_row.bdda.csv` -> "bdda"."""
+    middle = Path(row_file).name.removeprefix(TABLE1_ROW.split(".")[0]).removesuffix(".csv")  # "" or ".<suffix>"
+    return middle[1:] or None
+
+
+def write_table1_row(folder: str | Path, row: Mapping[str, object], suffix: str | None = None) -> Path:
+    """Write one model's Table I row as `folder/table1_row[.<suffix>].csv` and `.md` (atomically); returns the
+    CSV path."""
+    path = table1_row_path(folder, suffix)
+    write_table1_csv(path, [row])
+    with atomic_path(path.with_suffix(".md")) as tmp:
         tmp.write_text(table1_markdown([row]))
-    return folder / TABLE1_ROW
+    return path
 
 
-def table1_row_file(run: Path) -> Path:
-    """The table1_row.csv of a run: the file itself, the run folder's own, or the newest below it."""
+def _rows_in(folder: Path) -> list[Path]:
+    """A folder's own row files: `table1_row.csv` first, then the other data sets' by name."""
+    own = [folder / TABLE1_ROW] if (folder / TABLE1_ROW).is_file() else []
+    return own + sorted(p for p in folder.glob("table1_row.*.csv") if p.is_file())
+
+
+def table1_row_files(run: Path) -> list[Path]:
+    """The Table I row files of a run: the file itself; the run folder's own rows (one per test data set);
+    else the rows of the folder below it with the newest row."""
     if run.is_file():
-        return run
+        return [run]
     if not run.is_dir():
         raise DataError(run, "no such run folder or table1_row.csv")
-    if (run / TABLE1_ROW).is_file():
-        return run / TABLE1_ROW
-    found = sorted(run.rglob(TABLE1_ROW), key=lambda p: p.stat().st_mtime)
+    own = _rows_in(run)
+    if own:
+        return own
+    found = sorted((p for p in run.rglob("table1_row*.csv") if _rows_in(p.parent)), key=lambda p: p.stat().st_mtime)
     if not found:
         raise DataError(run, f"no {TABLE1_ROW} inside (run `gazeattn test` on this model first)")
-    return found[-1]
+    return _rows_in(found[-1].parent)
 
 
 def read_table1_row(path: str | Path) -> dict[str, object]:
@@ -169,8 +215,8 @@ def read_table1_row(path: str | Path) -> dict[str, object]:
     for field in ("model", "kld", "cc", "kld_driving", "cc_driving"):
         if field not in row:
             raise DataError(path, f"missing column {field!r}")
-    out: dict[str, object] = {"model": row["model"]}
-    for field in TABLE1_FIELDS[1:]:
+    out: dict[str, object] = {"model": row["model"], "dataset": row.get("dataset") or ""}  # older rows: none
+    for field in (f for f in TABLE1_FIELDS if f not in TABLE1_TEXT):
         try:
             out[field] = float(row.get(field) or "nan")
         except ValueError:
@@ -247,12 +293,14 @@ def read_test_frames(run: str | Path) -> dict[str, np.ndarray]:
     return _read_npz(Path(run) / TEST_FRAMES, "agent")
 
 
-def write_test_scores(folder: str | Path, scores: Mapping[str, np.ndarray], episodes: Sequence[str] = ()) -> Path:
-    """Write a gaze model's test frames as `folder/test_scores.npz` (compressed, atomically): `kld`, `cc` (N,)
-    float64 (each frame's scores: their means are the Table I row's all-frame KLD and CC, those of the driving
-    frames its driving ones), `driving` (N,) bool, `command` (N,) int64, `episode` (N,) int64 (an index into
-    `episodes` (E,) str; -1: unknown) and `frame` (N,) int64 (the frame's index in its episode; -1: unknown)."""
-    path = Path(folder) / TEST_SCORES
+def write_test_scores(folder: str | Path, scores: Mapping[str, np.ndarray], episodes: Sequence[str] = (),
+                      suffix: str | None = None) -> Path:
+    """Write a gaze model's test frames as `folder/test_scores[.<suffix>].npz` (the frames of the Table I row of
+    that suffix; compressed, atomically): `kld`, `cc` (N,) float64 (each frame's scores: their means are the
+    row's all-frame KLD and CC, those of the driving frames its driving ones), `driving` (N,) bool, `command`
+    (N,) int64, `episode` (N,) int64 (an index into `episodes` (E,) str; -1: unknown) and `frame` (N,) int64
+    (the frame's index in its episode; -1: unknown)."""
+    path = test_scores_path(folder, suffix)
     n = len(scores["kld"])
     unknown = np.full(n, -1, np.int64)
     arrays = {"kld": np.asarray(scores["kld"], np.float64), "cc": np.asarray(scores["cc"], np.float64),
@@ -263,9 +311,9 @@ def write_test_scores(folder: str | Path, scores: Mapping[str, np.ndarray], epis
     return _write_npz(path, arrays)
 
 
-def read_test_scores(run: str | Path) -> dict[str, np.ndarray]:
-    """The arrays of a gaze run's test_scores.npz (see `write_test_scores`); DataError if the run has none."""
-    return _read_npz(Path(run) / TEST_SCORES, "gaze model")
+def read_test_scores(run: str | Path, suffix: str | None = None) -> dict[str, np.ndarray]:
+    """The arrays of a gaze run's test_scores[.<suffix>].npz (see `write_test_scores`); DataError if it has none."""
+    return _read_npz(test_scores_path(run, suffix), "gaze model")
 
 
 def _write_npz(path: Path, arrays: Mapping[str, np.ndarray]) -> Path:

@@ -1,14 +1,16 @@
-"""A gaze model trained on one real data set's fixture (DReyeVR) and tested on the others' (BDD-A, DADA-2000):
-the fixation-based metrics are n/a where a data set has no fixation points, and measured where it has them."""
+"""A gaze model trained on one real data set's fixture (DReyeVR) and tested on its own and the others' (BDD-A,
+DADA-2000): one row per test data set in the checkpoint's run, the fixation-based metrics n/a where a data set has
+no fixation points and measured where it has them, and Table I with the data-set column."""
 
 import csv
 import json
-import shutil
 
+import pytest
 import yaml
 from dataset_fixtures import write_bdda, write_dada_clip, write_dada_split, write_dreyevr
 
 from gazeattn.cli import main
+from gazeattn.runs import read_test_scores
 
 SIZES = ["--full_size", "32", "--coarse_size", "16", "--sigma", "2.0", "--window", "1", "--compression", "null"]
 FIXATION_METRICS = ("nss", "ig", "auc")
@@ -55,24 +57,44 @@ def _config(tmp_path, cache, version):
     return path
 
 
-def test_trained_on_dreyevr_tested_on_bdda_and_dada(tmp_path):
+def _row(path):
+    with open(path, newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    return row
+
+
+def test_trained_on_dreyevr_tested_on_bdda_and_dada(tmp_path, capsys):
     caches = _prepare(tmp_path)
     assert main(["fit", "--config", str(_config(tmp_path, caches["dreyevr"], "train_dreyevr"))]) == 0
-    ckpt = tmp_path / "logs" / "gaze" / "train_dreyevr" / "checkpoints" / "last.ckpt"
-    rows = {}
-    for name in ("bdda", "dada"):
-        # results go to the tested checkpoint's run folder: one copy of the checkpoint per test data set
-        run = tmp_path / "logs" / "gaze" / f"test_{name}"
-        (run / "checkpoints").mkdir(parents=True)
-        shutil.copy(ckpt, run / "checkpoints" / "last.ckpt")
-        config = _config(tmp_path, caches[name], f"test_{name}")
-        assert main(["test", "--config", str(config), "--ckpt_path", str(run / "checkpoints" / "last.ckpt")]) == 0
-        with open(run / "table1_row.csv", newline="") as f:
-            (rows[name],) = list(csv.DictReader(f))
-        rows[name]["md"] = (run / "table1_row.md").read_text()
+    run = tmp_path / "logs" / "gaze" / "train_dreyevr"
+    ckpt = run / "checkpoints" / "last.ckpt"
+    for name in ("dreyevr", "bdda", "dada"):  # one checkpoint, tested on each data set's test split
+        config = _config(tmp_path, caches[name], f"test_on_{name}")  # the test's own log folder ...
+        assert main(["test", "--config", str(config), "--ckpt_path", str(ckpt)]) == 0
+    # ... its rows in the checkpoint's run: the training data set's as table1_row.csv, one file per other one
+    assert sorted(p.name for p in run.glob("table1_row*")) == [
+        "table1_row.bdda.csv", "table1_row.bdda.md", "table1_row.csv", "table1_row.dada.csv", "table1_row.dada.md",
+        "table1_row.md"]
+    rows = {"dreyevr": _row(run / "table1_row.csv"), **{n: _row(run / f"table1_row.{n}.csv") for n in ("bdda", "dada")}}
+    assert {n: r["dataset"] for n, r in rows.items()} == {"dreyevr": "dreyevr", "bdda": "bdda", "dada": "dada"}
+    scores = {"dreyevr": read_test_scores(run), **{n: read_test_scores(run, n) for n in ("bdda", "dada")}}
+    for name, row in rows.items():  # each row's frames beside it: their mean is the row
+        assert len(scores[name]["kld"]) == int(row["frames"]) > 0
+        assert scores[name]["kld"].mean() == pytest.approx(float(row["kld"]), rel=1e-5)
+    assert scores["bdda"]["episodes"].tolist() == ["bdda_5"]  # the test split of the BDD-A fixture
     # BDD-A ships no fixation points: NSS, IG and AUC-Judd are not computed (n/a), KLD and CC are
     assert all(rows["bdda"][m] == "nan" for m in FIXATION_METRICS)
-    assert float(rows["bdda"]["kld"]) > 0 and rows["bdda"]["md"].count("n/a") >= 6
+    assert float(rows["bdda"]["kld"]) > 0 and (run / "table1_row.bdda.md").read_text().count("n/a") >= 6
     # DADA-2000's fixation files give them
     assert all(rows["dada"][m] not in ("", "nan") for m in FIXATION_METRICS)
     assert 0 <= float(rows["dada"]["auc"]) <= 1
+
+    # Table I of the run: a row per test data set, the data set in its column
+    out = tmp_path / "table1.md"
+    capsys.readouterr()
+    assert main(["table1", "--runs", f"[{run}]", "--out", str(out)]) == 0
+    lines = [line for line in out.read_text().splitlines() if line.startswith("| SaliencyBranch | ")]
+    assert [line.split("|")[-2].strip() for line in lines[:3]] == ["dreyevr", "bdda", "dada"]
+    assert out.read_text().splitlines()[2].endswith("| test data |")
+    with open(out.with_suffix(".csv"), newline="") as f:
+        assert [r["dataset"] for r in csv.DictReader(f)] == ["dreyevr", "bdda", "dada"]

@@ -203,6 +203,11 @@ class GazeDataModule(ResumableTraining, LightningDataModule):
         """Episode names of 'train', 'val' or 'test'."""
         return select_episodes(self.index, split, self.patterns[split])
 
+    def dataset_name(self, split: str) -> str:
+        """The data set of a split: the readers of its episodes (index.json's `source`: 'dreyeve', 'bdda', ...),
+        sorted and joined by '+'; '' for an empty split."""
+        return "+".join(sorted({str(self.index["episodes"][e]["source"]) for e in self.episodes(split)}))
+
     def frame_ids(self, split: str) -> tuple[list[str], np.ndarray]:
         """The split's target frames in its loader's order (the test's and val's; train is shuffled): the episodes'
         names and (N, 2) int64 rows (index into the names, frame index in the episode)."""

@@ -1,7 +1,8 @@
 """Table I: the gaze models' scores on all test frames and on driving frames, one row per `gazeattn test` run,
 then the paper's two comparisons with 95% intervals and verdicts (gazeattn.stats):
 
-- the intention-branched model (`reference`) against each other model: KLD below, CC above theirs, on all
+- the intention-branched model (`reference`) against each other model tested on the same data set (the rows'
+  `dataset`: a run tested on several data sets has a row per data set): KLD below, CC above theirs, on all
   frames and on driving frames;
 - each model's driving frames against its traffic frames: KLD below, CC above (driving is easier).
 
@@ -23,11 +24,13 @@ import numpy as np
 from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
 from gazeattn.runs import (
-    TEST_SCORES,
+    TABLE1_COLUMNS,
     read_table1_row,
     read_test_scores,
+    suffix_of_row,
     table1_markdown,
-    table1_row_file,
+    table1_row_files,
+    test_scores_path,
     write_table1_csv,
 )
 from gazeattn.stats import Comparison, compare
@@ -35,6 +38,7 @@ from gazeattn.stats import Comparison, compare
 __all__ = ["REFERENCE", "METRICS", "Table1", "build", "markdown", "table1"]
 
 REFERENCE = "Intention-Branched DR(eye)VE"
+TEST_DATA = dict(TABLE1_COLUMNS)["dataset"]  # the data-set column's header
 # (score, Table I's label, higher is better): KLD lower is better, CC higher
 METRICS = (("kld", "D_KL", False), ("cc", "CC", True))
 SUBSETS = ("all", "driving")
@@ -42,15 +46,18 @@ SUBSETS = ("all", "driving")
 
 @dataclass
 class Table1:
-    """Table I's rows, each run's test frames (None: no test_scores.npz), and the comparisons: per other model
-    {"<score>" / "<score>_driving": Comparison of the reference minus it}, per model {"<score>": driving minus
-    traffic} (absent where a side has no frames)."""
+    """Table I's rows, each row's test frames (None: no test_scores.npz), and the comparisons: per other model
+    {"<score>" / "<score>_driving": Comparison of the reference minus it, on the same test data set}, per model
+    {"<score>": driving minus traffic} (absent where a side has no frames); `against_data` and `driving_data`:
+    the test data set of each entry of `against` and `driving` ('': rows that name none)."""
 
     rows: list[dict[str, object]]
     scores: list[dict[str, np.ndarray] | None]
     reference: str = REFERENCE
     against: list[tuple[str, dict[str, Comparison], int, bool]] = field(default_factory=list)
     driving: list[tuple[str, dict[str, Comparison], int, int]] = field(default_factory=list)
+    against_data: list[str] = field(default_factory=list)
+    driving_data: list[str] = field(default_factory=list)
 
 
 def _frame_keys(scores: Mapping[str, np.ndarray]) -> np.ndarray | None:
@@ -111,18 +118,27 @@ def _driving(scores: Mapping[str, np.ndarray], name: str) -> tuple[dict[str, Com
 
 
 def build(runs: Sequence[str | Path], reference: str = REFERENCE) -> Table1:
-    """Read the runs' Table I rows and test frames, and compare them."""
-    files = [table1_row_file(Path(run)) for run in runs]
+    """Read the runs' Table I rows (every test data set's of a run) and test frames, and compare them: the
+    reference with each other model on the reference's first scored row of the same test data set."""
+    files = [f for run in runs for f in table1_row_files(Path(run))]
     rows = [read_table1_row(f) for f in files]
-    scores = [read_test_scores(f.parent) if (f.parent / TEST_SCORES).is_file() else None for f in files]
+    scores = [read_test_scores(f.parent, suffix_of_row(f))
+              if test_scores_path(f.parent, suffix_of_row(f)).is_file() else None for f in files]
     table = Table1(rows, scores, reference)
-    ref = next((s for r, s in zip(rows, scores, strict=True) if r["model"] == reference), None)
+    refs: dict[str, dict[str, np.ndarray]] = {}
     for row, mine in zip(rows, scores, strict=True):
-        name = str(row["model"])
+        if row["model"] == reference and mine is not None:
+            refs.setdefault(str(row["dataset"]), mine)
+    several = len({str(r["dataset"]) for r in rows}) > 1  # then a comparison's name says its data set
+    for row, mine in zip(rows, scores, strict=True):
+        name, data = str(row["model"]), str(row["dataset"])
+        on = f"{name} on {data or 'an unnamed data set'}" if several else name
         if mine is not None:
-            table.driving.append((name, *_driving(mine, name)))
-        if name != reference and ref is not None and mine is not None:
-            table.against.append((name, *_against(ref, mine, name)))
+            table.driving.append((name, *_driving(mine, on)))
+            table.driving_data.append(data)
+        if name != reference and data in refs and mine is not None:
+            table.against.append((name, *_against(refs[data], mine, on)))
+            table.against_data.append(data)
     return table
 
 
@@ -142,20 +158,22 @@ def markdown(table: Table1) -> str:
     labels = [f"{label} {subset}" for subset in SUBSETS for _, label, _ in METRICS]
     keys = [f"{score}{'' if subset == 'all' else '_driving'}" for subset in SUBSETS for score, _, _ in METRICS]
     if table.against:
-        head = ["Network", "frames", *(f"{label} (ref − it)" for label in labels)]
+        head = ["Network", "frames", *(f"{label} (ref − it)" for label in labels), TEST_DATA]
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        for name, cells, frames, paired in table.against:
+        for (name, cells, frames, paired), data in zip(table.against, table.against_data, strict=True):
             lines.append("| " + " | ".join([name, f"{frames}{'' if paired else ' (unpaired)'}",
-                                            *(_verdict_cell(cells.get(k)) for k in keys)]) + " |")
-        text += (f"\n{table.reference} (ref) against each model: the difference of means and its 95% interval, "
-                 "then the verdict on \"ref's D_KL below, CC above it\"\n\n" + "\n".join(lines) + "\n")
+                                            *(_verdict_cell(cells.get(k)) for k in keys), data or "n/a"]) + " |")
+        text += (f"\n{table.reference} (ref) against each model tested on the same data set: the difference of "
+                 "means and its 95% interval, then the verdict on \"ref's D_KL below, CC above it\"\n\n"
+                 + "\n".join(lines) + "\n")
     if table.driving:
         head = ["Network", "driving frames", "traffic frames",
-                *(f"{label} driving − traffic" for _, label, _ in METRICS)]
+                *(f"{label} driving − traffic" for _, label, _ in METRICS), TEST_DATA]
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        for name, cells, n_driving, n_traffic in table.driving:
+        for (name, cells, n_driving, n_traffic), data in zip(table.driving, table.driving_data, strict=True):
             lines.append("| " + " | ".join([name, str(n_driving), str(n_traffic),
-                                            *(_verdict_cell(cells.get(score)) for score, _, _ in METRICS)]) + " |")
+                                            *(_verdict_cell(cells.get(score)) for score, _, _ in METRICS),
+                                            data or "n/a"]) + " |")
         text += ("\nDriving against traffic frames: the difference of means and its 95% interval, then the verdict "
                  "on \"driving frames are easier: D_KL below, CC above the traffic frames'\"\n\n"
                  + "\n".join(lines) + "\n")
@@ -174,10 +192,12 @@ def markdown(table: Table1) -> str:
 
 def table1(runs: list[str] | None = None, out: str = "reports/table1.md", reference: str = REFERENCE) -> str:
     """Collect the Table I rows of several `gazeattn test` runs (folders or table1_row.csv files) into `out` (.md and
-    .csv), with the reference model against each other and driving against traffic frames (95% intervals).
+    .csv), each row with its test data set, with the reference model against each other model on the same test
+    data set and driving against traffic frames (95% intervals).
 
     Args:
-        runs: run folders (searched for the newest table1_row.csv) or the CSV files themselves, in table order.
+        runs: run folders (each with its rows: table1_row.csv and one table1_row.<data set>.csv per other test
+            data set; a folder without: the rows of the newest run below it) or row files, in table order.
         out: the Markdown file to write; the CSV goes beside it with the suffix .csv.
         reference: the model the others are compared with (Table I's `model` name).
     """

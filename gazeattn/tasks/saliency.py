@@ -34,6 +34,16 @@ class MeanMapSource(Protocol):
 
 
 @runtime_checkable
+class DatasetSource(Protocol):
+    """A DataModule that names the data set of a split (GazeDataModule: its episodes' readers, 'dreyeve', ...)."""
+
+    def dataset_name(self, split: str) -> str: ...
+
+
+TRAINED_ON_KEY = "trained_on"  # checkpoint key of the data set a gaze model was trained on
+
+
+@runtime_checkable
 class FrameIdSource(Protocol):
     """A DataModule that names each test frame: (episode names (E,), (N, 2) int (episode index, frame index))."""
 
@@ -48,6 +58,9 @@ class SaliencyTask(BaseTask):
     the model's Table I row to the run's log folder (`table1_row.csv`, `table1_row.md`) and each test frame's
     KLD and CC with its driving flag and command (`test_scores.npz`; with its episode and frame where the
     DataModule names them, `frame_ids`), in the test loader's order (under DDP as AgentTask's test frames).
+    The row names the test split's data set (`dataset`, where the DataModule names it: `dataset_name`); a test
+    on another data set than the training split's (kept in the checkpoint) writes `table1_row.<data set>.csv`
+    and `test_scores.<data set>.npz` instead, so the run keeps one row per test data set (gazeattn.runs).
 
     Args:
         model: the gaze model, `forward(batch) -> {"full": (B, Hf, Wf), "crop": (B, h, w) optional}`.
@@ -90,6 +103,7 @@ class SaliencyTask(BaseTask):
         self.frames = nn.ModuleDict({"all": SumMetric(), "driving": SumMetric()})
         self.test_scores = FrameScores(("position", "command", "driving"), eps=eps)
         self.frames_seen = 0  # this process's test frames so far (their positions in the loader's order)
+        self.trained_on: str | None = None  # the training split's data set (None: unknown)
 
     @staticmethod
     def _metrics(eps: float, auc: bool) -> MetricCollection:
@@ -108,6 +122,8 @@ class SaliencyTask(BaseTask):
         """Take the mean training map G from the DataModule (IG baseline; the prediction of MeanMap, DeepGaze's bias)."""
         super().setup(stage)
         datamodule = self.trainer.datamodule if self._trainer is not None else None
+        if stage == "fit" and isinstance(datamodule, DatasetSource):
+            self.trained_on = datamodule.dataset_name("train")
         if not isinstance(datamodule, MeanMapSource):
             if stage != "predict":
                 raise ValueError("data: SaliencyTask needs a DataModule with mean_map() (the IG baseline G)")
@@ -199,12 +215,20 @@ class SaliencyTask(BaseTask):
         for metric in self.frames.values():
             metric.reset()
         scores, episodes = self._test_scores()
+        datamodule = self.trainer.datamodule if self._trainer is not None else None
+        row["dataset"] = datamodule.dataset_name("test") if isinstance(datamodule, DatasetSource) else ""
+        suffix = self.row_suffix(str(row["dataset"]))
 
         def write(run: Path) -> None:
-            write_table1_row(run, row)
-            write_test_scores(run, scores, episodes)
+            write_table1_row(run, row, suffix)
+            write_test_scores(run, scores, episodes, suffix)
 
         self.write_run_file(write)
+
+    def row_suffix(self, dataset: str) -> str | None:
+        """The suffix of the row files of a test on `dataset`: None (`table1_row.csv`) on the data set the model
+        was trained on, or where either is unknown; else the data set's name."""
+        return None if not dataset or not self.trained_on or dataset == self.trained_on else dataset
 
     def predict_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         """Batch dict -> (B, Hf, Wf) predicted maps."""
@@ -223,6 +247,15 @@ class SaliencyTask(BaseTask):
         return {"scheduler": scheduler, "monitor": "val/kld"}
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
-        """Record the seed and the model's class, so MultiBranch can refuse a checkpoint of another model."""
+        """Record the seed, the training data set and the model's class (so MultiBranch can refuse a checkpoint
+        of another model)."""
         super().on_save_checkpoint(checkpoint)
+        checkpoint[TRAINED_ON_KEY] = self.trained_on
         record_model_class(checkpoint, self.model)
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        """Take the seed, and the training data set unless a fit already set its own (a fit resumed or
+        fine-tuned on another data set trains on that one); older checkpoints name none."""
+        super().on_load_checkpoint(checkpoint)
+        if self.trained_on is None:
+            self.trained_on = checkpoint.get(TRAINED_ON_KEY)
