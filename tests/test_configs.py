@@ -11,9 +11,14 @@ import yaml
 from config_helpers import ROOT, pipeline_stages
 
 from gazeattn.cli import main
+from gazeattn.data.prepare import assign_splits
 from gazeattn.pipeline import Pipeline
 
-PIPELINES = tuple(sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "configs").glob("*/pipeline.yaml")))
+# the synthetic world's pipelines (demo, paper, study) and the real data sets' (configs/datasets/<name>)
+PIPELINES = tuple(sorted(p.relative_to(ROOT).as_posix()
+                         for pattern in ("*/pipeline.yaml", "datasets/*/pipeline.yaml")
+                         for p in (ROOT / "configs").glob(pattern)))
+DATASETS = ("bdda", "dada", "dreyevr", "dreyeve")
 SIZE = "train_files"  # the study's training-set size: a foreach value the pipeline hands as an argument
 
 
@@ -46,7 +51,7 @@ def _fit_cases():
         for stage, extra, expander in _expanded(pipeline):
             if stage.fit is not None:
                 run = expander.fill(stage.run_name or stage.name, extra)
-                yield pytest.param(pipeline, stage, extra, id=f"{pipeline.split('/')[1]}:{run}")
+                yield pytest.param(pipeline, stage, extra, id=f"{Path(pipeline).parent.name}:{run}")
 
 
 @pytest.mark.parametrize(("pipeline", "stage", "extra"), list(_fit_cases()))
@@ -73,6 +78,11 @@ def test_fit_stage_configs_parse_and_use_the_pipeline_roots(pipeline, stage, ext
     checkpoints = alone["model"]["init_args"]["model"]["init_args"].get("checkpoints") or {}
     for domain, path in checkpoints.items():  # branch checkpoints name the branch runs of the same pipeline
         assert Path(path) == Path(roots["logs"], "gaze", f"{domain}_branch")
+    if Path(pipeline).parent.name in DATASETS:  # a real data set's models: at the paper's sizes
+        net = alone["model"]["init_args"]["model"]["init_args"]
+        assert {k: net[k] for k in ("frames", "full_size", "coarse_size", "crop_size", "width")} == {
+            "frames": 16, "full_size": 448, "coarse_size": 112, "crop_size": 112, "width": 1.0}
+        assert alone["trainer"]["max_steps"] == 100000 and data["clip_length"] == 16 and data["batch_size"] == 16
 
 
 def _agent_runs(logs: Path, extra: dict) -> str:
@@ -85,7 +95,7 @@ def _run_cases():
         for stage, extra, expander in _expanded(pipeline):
             if stage.run is not None:
                 yield pytest.param(pipeline, expander.fill(stage.run, extra), extra,
-                                   id=f"{pipeline.split('/')[1]}:{stage.name}")
+                                   id=f"{Path(pipeline).parent.name}:{stage.name}")
 
 
 @pytest.mark.parametrize(("pipeline", "command", "extra"), list(_run_cases()))
@@ -112,6 +122,9 @@ def test_command_stage_configs_parse_and_use_the_pipeline_roots(pipeline, comman
         assert _agent_runs(logs, extra) in alone["agents"]
     elif argv[0] == "table3":
         assert [Path(p) for p in alone["episodes"]] == [logs / "drive"]
+        assert Path(alone["out"]).parent == Path(roots["report"])
+    elif argv[0] == "table1":  # a real data set's Table I: its fused and intention-branched runs
+        assert [Path(p) for p in alone["runs"]] == [logs / "gaze" / "fusion", logs / "gaze" / "intention"]
         assert Path(alone["out"]).parent == Path(roots["report"])
     elif argv[0] in ("report", "study-report"):
         assert (Path(alone["logs"]), Path(alone["out"])) == (logs, Path(roots["report"]))
@@ -181,3 +194,25 @@ def test_batch_counts_stay_counts(flag, given, parsed, capsys, tmp_path):
     overlay.write_text(f"trainer:\n  {flag}: {given}\n")
     value = _printed(["fit", *configs, "--config", str(overlay)], capsys)["trainer"][flag]
     assert value == parsed and type(value) is type(parsed)
+
+
+@pytest.mark.parametrize("name", DATASETS)
+def test_the_real_data_sets_train_dreyeve_and_the_intention_model(name, capsys):
+    """configs/datasets/<name>: the data set's reader into a 448/112 cache (the paper's sizes: its fit stages are
+    checked above), then the branches, DR(eye)VE fused, the intention-branched model and Table I of the two."""
+    prepare = _printed(["prepare", "--config", str(ROOT / f"configs/datasets/{name}/prepare.yaml")], capsys)
+    assert (prepare["reader"], prepare["full_size"], prepare["coarse_size"], prepare["window"]) == (name, 448, 112, 12)
+    stages = {s.name: s for s in pipeline_stages(f"configs/datasets/{name}/pipeline.yaml")}
+    assert list(stages) == ["prepare", "gaze_branches", "gaze_fusion", "gaze_intention", "table1"]
+    models = [yaml.safe_load((ROOT / stages[s].configs()[2]).read_text())["model"]["init_args"]["model"]["class_path"]
+              for s in ("gaze_fusion", "gaze_intention")]
+    assert models == ["MultiBranch", "IntentionBranched"]
+
+
+def test_the_dreyeve_config_splits_as_scout():
+    """DR(eye)VE's prepare config: SCOUT's 1-34 train, 35-37 val, 38-74 test (the authors' 01-37 / 38-74 have no val)."""
+    patterns = yaml.safe_load((ROOT / "configs/datasets/dreyeve/prepare.yaml").read_text())["splits"]
+    names = [f"dreyeve_{n:02d}" for n in range(1, 75)]
+    splits = assign_splits(names, patterns, {})
+    assert [n for n in names if splits[n] == "val"] == ["dreyeve_35", "dreyeve_36", "dreyeve_37"]
+    assert [n for n in names if splits[n] == "test"] == names[37:] and splits["dreyeve_34"] == "train"

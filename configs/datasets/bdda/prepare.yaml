@@ -1,0 +1,20 @@
+# gazeattn prepare --config configs/datasets/bdda/prepare.yaml [--workers 8] [--shard i/n]
+# BDD-A (Xia et al.) as it ships, in data/bdda: <root>/{training,validation,test}/{camera_videos/<id>.mp4,
+# gazemap_videos/<id>_pure_hm.mp4}.
+# The cache at the paper's sizes (448x448 full frames and maps, 112x112 coarse clips), as configs/paper's, in
+# data/bdda/gaze_cache. Commands: none (the download has no vehicle data): every frame uses the follow branch, so
+# the intention-branched model trains its follow branch only.
+root: data/bdda
+cache: data/bdda/gaze_cache
+reader: bdda
+# The data set's own split folders (training -> train, validation -> val, test/testing -> test).
+# reader_options (docs/datasets.md): map_crop_y (default 96, centred; SCOUT cuts at 91), sample_hz (default the
+# gaze-map video's rate), map_fps, exclude (SCOUT's extra_annotations/BDD-A/exclude_videos.json, or a list).
+reader_options: {}
+full_size: 448
+coarse_size: 112
+sigma: 16.0          # full-size pixels (used where gaze is projected: DReyeVR; the map data sets give their maps)
+window: 12           # 25 fixation slots per frame
+flow_scale: 10.0     # batch flow = pixels / 10
+compression: lzf
+workers: 8
