@@ -59,8 +59,17 @@ def lightning_main(args: list[str] | None = None, run: bool = True):
 
     for module in DATAMODULE_MODULES:  # the DataModules, by their short names too
         importlib.import_module(module)
+    argv = sys.argv[1:] if args is None else args
+    only = argv[0] if argv and argv[0] in LIGHTNING_SUBCOMMANDS else None
 
     class GazeattnCLI(LightningCLI):
+        @staticmethod
+        def subcommands() -> dict[str, set[str]]:
+            """The subcommand being run only (all four for `gazeattn --help`): building a subcommand's parser
+            (every trainer, model and data argument) is most of a run's start-up."""
+            every = LightningCLI.subcommands()
+            return {only: every[only]} if only else every
+
         def add_arguments_to_parser(self, parser) -> None:  # called for each subcommand's parser
             _count_first(parser)
 

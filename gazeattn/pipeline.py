@@ -11,8 +11,9 @@ one of
   the lists side by side).
 Strings may hold `{name}` (a foreach value), `{logs}`, `{report}`, `{data}` and `{ckpt:<run>}` (the checkpoint
 of a finished fit run). The pipeline's one data root and one log root reach every stage through these: a stage
-config's own paths are only its defaults when run alone. `overrides` adds arguments to named stages (tests use
-it to shrink steps, frames and batches).
+config's own paths are only its defaults when run alone. `overrides` adds arguments to named stages, or to one
+run of a stage by its console label (`"gaze_baselines model=mlnet"`); tests use it to shrink steps, frames,
+batches and widths.
 
 A killed pipeline leaves nothing a rerun trips on: every file is written to a temporary name and renamed
 (checkpoints too: gazeattn.checkpoints.AtomicCheckpointIO), and the temporaries of dead processes are removed
@@ -156,6 +157,11 @@ class Pipeline:
         name = "_".join([job.stage.name, *(re.sub(r"[^\w.-]+", "-", str(v)) for v in job.extra.values())])
         return self.logs / "pipeline" / f"{name}.done"
 
+    def extra_args(self, job: Job) -> list[str]:
+        """The overrides of a job: its stage's, then its own run's (keyed by its label)."""
+        own = self.overrides.get(job.label, []) if job.label != job.stage.name else []
+        return [*self.overrides.get(job.stage.name, []), *own]
+
     def run_job(self, job: Job) -> str:
         """Run one job unless its outputs are complete; "done" or "skipped"."""
         stage, extra = job.stage, job.extra
@@ -163,7 +169,7 @@ class Pipeline:
             marker = self.marker(job)
             if marker.exists() and all(Path(self.fill(p, extra)).exists() for p in stage.done):
                 return "skipped"
-            argv = [*shlex.split(self.fill(stage.run, extra)), *self.overrides.get(stage.name, [])]
+            argv = [*shlex.split(self.fill(stage.run, extra)), *self.extra_args(job)]
             self.call(argv, job)
             marker.parent.mkdir(parents=True, exist_ok=True)
             with atomic_path(marker) as tmp:
@@ -181,7 +187,7 @@ class Pipeline:
             "--trainer.logger.init_args.name", self.logs.name,
             "--trainer.logger.init_args.version", run,
         ]
-        args = [*(self.fill(a, extra) for a in stage.args), *self.overrides.get(stage.name, [])]
+        args = [*(self.fill(a, extra) for a in stage.args), *self.extra_args(job)]
         resume = []
         if (run_dir / "checkpoints" / LAST_CHECKPOINT).exists():
             resume = ["--ckpt_path", "last"]  # a killed run continues from its last checkpoint
@@ -365,7 +371,7 @@ def demo(
     """
     names = [s.name for s in stages]
     for name in [*(only or []), *(overrides or {})]:
-        if name not in names:
+        if name.split(" ")[0] not in names:
             raise GazeattnError(f"only, overrides: unknown stage {name!r}; stages: {', '.join(names)}")
     if jobs is None:
         jobs = max(1, available_cores() // (threads or available_cores()))
@@ -391,6 +397,10 @@ def demo(
         if removed:
             print(f"[demo] removed {len(removed)} temporary file(s) of killed runs, e.g. {removed[0]}", flush=True)
         todo = pipeline.jobs([s for s in stages if not only or s.name in only])
+        labels = {job.label for job in pipeline.jobs(stages)}
+        unknown = [name for name in overrides or {} if name not in names and name not in labels]
+        if unknown:
+            raise GazeattnError(f"overrides: no run is labelled {unknown[0]!r}; runs: {', '.join(sorted(labels))}")
         pipeline.run(todo, parallel=len(todo) if launcher != "local" else jobs)
         total = time.perf_counter() - start
         times = write_times(stage_times(todo), Path(logs) / "pipeline" / TIMES, total)

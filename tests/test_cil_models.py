@@ -36,6 +36,19 @@ def test_reference_sizes():
     assert [m.out_channels for m in ConvStack(0.125) if isinstance(m, nn.Conv2d)] == [4, 4, 8, 8, 16, 16, 32, 32]
 
 
+@pytest.mark.parametrize("cls", [CIL, DualBranchCIL])
+def test_paper_width_trains_a_step_on_one_frame(cls):
+    """The paper's widths (the pipeline tests run 1/8): one frame forward and back, every weight gets gradient."""
+    torch.manual_seed(0)
+    model = cls(1.0)
+    out = model(_batch(2))
+    assert out.shape == (2, 4) and torch.isfinite(out).all()
+    out.sum().backward()
+    convs = [m for m in model.modules() if isinstance(m, nn.Conv2d)]
+    assert len(convs) == 8 * (2 if cls is DualBranchCIL else 1)
+    assert all(m.weight.grad.abs().sum() > 0 for m in convs)
+
+
 def test_command_chooses_the_head():
     model = CIL(0.125).eval()
     for k, head in enumerate(model.control.heads):

@@ -1,8 +1,10 @@
 """The paper-size pipeline runs as written: the README's scaling-up commands one by one, then
-`configs/paper/pipeline.yaml` end to end in the same folder, at paper model sizes on a few synthetic frames. Only
-steps, frames and batches are overridden, never a path: each stage must find what the one before it wrote, and
-the pipeline must find (and finish, not redo) what the README's commands wrote: the same runs, sidecars and
-episodes in the same places. Every paper-size model trains one step."""
+`configs/paper/pipeline.yaml` end to end in the same folder, on a few synthetic frames at the paper's image and
+clip sizes (16-frame clips, 448/112 full and coarse, 200x88 agents). Only steps, frames, batches and network
+widths (1/8: the paper's widths cost 470 CPU seconds here, 8x the rest of the test) are overridden, never a
+path: each stage must find what the one before it wrote, and the pipeline must find (and finish, not redo) what
+the README's commands wrote: the same runs, sidecars and episodes in the same places. Every model trains one
+step. The paper's widths are run by tests/test_gaze_models.py and tests/test_cil_models.py (one clip, one frame)."""
 
 from __future__ import annotations
 
@@ -30,14 +32,17 @@ SYNTH = [
 STEPS = ["--trainer.max_steps", "1", "--trainer.val_check_interval", "1", "--trainer.limit_val_batches", "1",
          "--trainer.num_sanity_val_steps", "0", "--trainer.limit_test_batches", "1",
          "--trainer.enable_progress_bar", "false"]  # fmt: skip
-GAZE = [*STEPS, "--data.init_args.batch_size", "1"]
-AGENTS = [*STEPS, "--data.init_args.batch_size", "2"]
-PREDICT = ["--data.init_args.batch_size", "4", "--trainer.enable_progress_bar", "false"]
+NARROW = ["--model.init_args.model.init_args.width", "0.125"]  # every network at 1/8 of the paper's widths
+GAZE = [*STEPS, "--data.init_args.batch_size", "1", *NARROW]
+AGENTS = [*STEPS, "--data.init_args.batch_size", "2", *NARROW]
+PREDICT = ["--data.init_args.batch_size", "4", "--trainer.enable_progress_bar", "false", *NARROW]
 REPORT = ["--mask_frame", "3"]  # the frame of Figure 4: the tiny SeqVal has 6
 # one short episode per agent, cut after 1 step (the paper-size gaze model online is seconds a step on a CPU)
 DRIVE = ["--tasks", "[straight]", "--conditions", "[training]", "--episodes", "1", "--max_steps", "1"]
 OVERRIDES = {"synth": SYNTH, "gaze_branches": GAZE, "gaze_fusion": GAZE, "gaze_intention": GAZE,
-             "gaze_baselines": GAZE, "attention": PREDICT, "agents": AGENTS, "drive": DRIVE, "report": REPORT}
+             "gaze_baselines": GAZE[:-2], "attention": PREDICT, "agents": AGENTS, "drive": DRIVE, "report": REPORT,
+             # the mean map has no width: its stage's other runs get theirs by their labels
+             **{f"gaze_baselines model={m}": NARROW for m in ("mlnet", "rmdn", "deepgaze")}}
 pytestmark = pytest.mark.xdist_group("paper_pipeline")  # one worker: the pipeline continues the README's folder
 GAZE_RUNS = ("rgb_branch", "flow_branch", "fusion", "intention", "mean_map", "mlnet", "rmdn", "deepgaze")
 

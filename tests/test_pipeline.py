@@ -144,6 +144,19 @@ def test_overrides_are_appended_to_the_named_stage_alone(tmp_path):
     assert rec.calls[2] == ["report"]
 
 
+def test_an_override_by_label_reaches_that_run_alone_after_its_stages(tmp_path):
+    pipe, rec = _pipeline(tmp_path, overrides={"fit": ["--a"], "fit m=y": ["--b", "{m}"]})
+    pipe.run_stage(Stage("fit", fit="c.yaml", test=False, run_name="r/{m}", foreach={"m": ["x", "y"]}))
+    assert rec.calls[0][-1] == "--a" and rec.calls[1][-3:] == ["--a", "--b", "{m}"]  # given as written
+
+
+def test_an_override_label_no_run_has_is_refused(tmp_path):
+    stages = [Stage("fit", fit="c.yaml", run_name="r/{m}", foreach={"m": ["x", "y"]})]
+    with pytest.raises(GazeattnError, match="no run is labelled 'fit m=z'; runs: fit m=x, fit m=y"):
+        demo(stages, logs=str(tmp_path / "l"), report=str(tmp_path / "r"), data=str(tmp_path / "d"),
+             overrides={"fit m=z": ["--x"]})
+
+
 def test_a_failing_command_stops_the_pipeline_with_its_command_line(tmp_path):
     logs = tmp_path / "logs"
     pipe = Pipeline(logs, {"logs": str(logs), "data": "D", "report": "R"}, cli=Recorder(logs, fail="synth"))
