@@ -162,13 +162,16 @@ def test_the_study_trains_every_agent_at_three_nested_sizes_spanning_16x():
     roots = _roots("configs/study/pipeline.yaml")
     expander = Pipeline(Path(roots["logs"]), roots, cli=lambda argv: 0)
     stages = {s.name: s for s in pipeline_stages("configs/study/pipeline.yaml")}
-    runs = [expander.fill(stages["agents"].run_name, extra) for extra in expander.expand(stages["agents"])]
+    fits = [stages["agents"], stages["agents_masks"]]  # the paper's question first, then soft and baseline
+    runs = [expander.fill(stage.run_name, extra) for stage in fits for extra in expander.expand(stage)]
     report = yaml.safe_load((ROOT / "configs/study/report.yaml").read_text())
-    sizes = stages["agents"].foreach[SIZE]
+    sizes = sorted(stages["agents"].foreach[SIZE])
+    assert all(sorted(stage.foreach[SIZE]) == sizes for stage in fits)
     assert sizes == report["sizes"] == [15, 60, 240] and sizes[-1] // sizes[0] == 16
-    assert stages["drive"].foreach == {SIZE: [sizes[-1]]}
+    assert stages["drive"].foreach == {SIZE: [sizes[-1]]} and set(stages["drive"].after) == {"agents", "agents_masks"}
     assert len(runs) == len(set(runs)) == 90 and "agents/files240/dual_raw/seed5" in runs
-    assert set(stages["agents"].foreach["agent"]) == set(report["agents"]) and len(report["seeds"]) == 5
+    assert runs[:5] == [f"agents/files15/raw/seed{s}" for s in range(1, 6)] and runs[20] == "agents/files240/raw/seed1"
+    assert {a for stage in fits for a in stage.foreach["agent"]} == set(report["agents"]) and len(report["seeds"]) == 5
     assert all(report["agent_run"].format(train_files=n, agent=a, seed=s) in runs
                for n in sizes for a in report["agents"] for s in report["seeds"])
     synth = yaml.safe_load((ROOT / "configs/study/synth.yaml").read_text())["cil"]

@@ -35,8 +35,10 @@ PIPELINE = ["-m", "gazeattn", "demo", "--config", "conf/kill_pipeline.yaml", "--
 TAG = "GAZEATTN_KILL_TEST_TAG"
 LINE = re.compile(r"^\[demo\] (?P<label>[^:]+): (?P<what>running|testing its checkpoint|done in|complete, skipped)")
 COMMANDS = ("synth", "prepare", "attention", "drive")
-# the kinds killed, in pipeline order; every kind but the report's comes twice, so each is hit at least once
-PLAN = ("command", "fit", "test", "command", "fit", "test", "command", "report")
+# the kinds killed, in pipeline order (a command twice: the second lands in a later one, attention maps or the
+# drive); a kind no kill of its own hit (its run ended first) is tried again, up to RETRIES more times
+PLAN = ("command", "fit", "test", "command", "report")
+RETRIES = 2
 
 
 def kind_of(label: str, what: str) -> str | None:
@@ -173,19 +175,22 @@ def test_a_pipeline_killed_anywhere_finishes_as_an_uninterrupted_one(tmp_path):
     cut = workspace(tmp_path / "cut")
     hit, log = set(), []
     for kind in PLAN:
-        share = rng.random()
-        attempt = Attempt(cut)
-        state = kill_at(attempt, kind, share, 0.9 * shortest[kind])
-        log.append(f"{kind} +{share:.2f}: {state}")
-        if state is None:
-            continue
-        hit |= set(state.split(" + "))
-        for _ in range(300):  # loader workers notice a dead parent within a few seconds
-            left = processes_of(attempt.tag)
-            if not left:
+        for _ in range(1 + RETRIES):
+            share = rng.random()
+            attempt = Attempt(cut)
+            state = kill_at(attempt, kind, share, 0.9 * shortest[kind])
+            log.append(f"{kind} +{share:.2f}: {state}")
+            if state is None:
+                break  # the pipeline finished first: nothing is left to kill
+            hit |= set(state.split(" + "))
+            for _ in range(300):  # loader workers notice a dead parent within a few seconds
+                left = processes_of(attempt.tag)
+                if not left:
+                    break
+                time.sleep(0.1)
+            assert not left, f"processes of the killed run left ({log[-1]}):\n" + "\n".join(left)
+            if kind in hit:
                 break
-            time.sleep(0.1)
-        assert not left, f"processes of the killed run left ({log[-1]}):\n" + "\n".join(left)
     print("\n".join(log))
     final = Attempt(cut)
     final.finish()

@@ -33,7 +33,8 @@ STEPS = ["--trainer.max_steps", "1", "--trainer.val_check_interval", "1", "--tra
          "--trainer.num_sanity_val_steps", "0", "--trainer.limit_test_batches", "1",
          "--trainer.enable_progress_bar", "false"]  # fmt: skip
 NARROW = ["--model.init_args.model.init_args.width", "0.125"]  # every network at 1/8 of the paper's widths
-GAZE = [*STEPS, "--data.init_args.batch_size", "1", *NARROW]
+# batches of 2: torch computes a narrow 3D convolution of one clip in its slow_conv3d, 5-10x slower than oneDNN
+GAZE = [*STEPS, "--data.init_args.batch_size", "2", *NARROW]
 AGENTS = [*STEPS, "--data.init_args.batch_size", "2", *NARROW]
 PREDICT = ["--data.init_args.batch_size", "4", "--trainer.enable_progress_bar", "false", *NARROW]
 REPORT = ["--mask_frame", "3"]  # the frame of Figure 4: the tiny SeqVal has 6

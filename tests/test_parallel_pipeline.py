@@ -5,6 +5,7 @@ them too; a job, or a worker of synth, dies with the process that started it."""
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -30,12 +31,18 @@ def test_two_jobs_and_the_slurm_launcher_give_the_tables_of_one(tmp_path, monkey
     tables = {}
     for name, flags in (("jobs1", ["--jobs", "1"]), ("jobs2", ["--jobs", "2"]), ("submitit", ["--launcher", "submitit_local"])):
         monkeypatch.chdir(_workspace(tmp_path / name))
+        if name != "jobs1":  # the first run's synthetic data and gaze cache, its synth and prepare complete: the
+            shutil.copytree(tmp_path / "jobs1" / "data", "data")  # fits are what runs side by side
+            (markers := Path("lightning_logs/tiny/pipeline")).mkdir(parents=True)
+            for stage in ("synth", "prepare"):
+                shutil.copy(tmp_path / "jobs1" / markers / f"{stage}.done", markers)
         assert main(["demo", "--config", str(TINY), *flags]) == 0
         tables[name] = {f: Path("reports/tiny", f).read_bytes() for f in ("table1.md", "table1.csv", "table2.md", "table2.csv")}
     assert tables["jobs1"] == tables["jobs2"] == tables["submitit"]  # byte for byte, however the runs ran
     assert list((tmp_path / "submitit/lightning_logs/tiny/agents/raw/seed1/submitit").glob("*_log.out"))  # as SLURM jobs
     out = capsys.readouterr().out
     assert "agents seed=2: running on cores" in out and "runs finished" in out
+    assert out.count("synth: complete, skipped") == out.count("prepare: complete, skipped") == 2
     log = (tmp_path / "jobs2" / "lightning_logs/tiny/agents/raw/seed2/pipeline.log").read_text()
     assert log.startswith("$ gazeattn fit ") and "$ gazeattn test " in log  # the run's own output, not the console's
 

@@ -63,7 +63,10 @@ stages:
   # 5. the six agents (with the capacity control dual_raw) x 3 training-set sizes (SeqTrain's first 15, 60, 240
   #    files: 3,000, 12,000, 48,000 frames, each inside the next) x 5 seeds: 90 runs, 400 steps each
   #    (configs/study/agents.yaml says why the steps are the same at every size). The sizes go together with
-  #    the drive stage's and configs/study/report.yaml's.
+  #    the drive stage's and configs/study/report.yaml's. The paper's question first: raw, dual, its capacity
+  #    control dual_raw and hard at the smallest and largest sizes, then the middle one, then soft and baseline,
+  #    so that a study cut short (or on a slower CPU) has answered it first (`study-report --agents --sizes` of
+  #    what is done).
   - name: agents
     after: [attention]
     fit: [configs/trainer/agent.yaml, configs/data/driving.yaml, "configs/agents/{agent}.yaml",
@@ -71,10 +74,18 @@ stages:
     run_name: agents/files{train_files}/{agent}/seed{seed}
     args: [--seed_everything, "{seed}", --data.init_args.root, "{data}/corl2017",
            --data.init_args.train_files, "{train_files}"]
-    foreach: {train_files: [15, 60, 240], agent: [raw, hard, soft, baseline, dual, dual_raw], seed: [1, 2, 3, 4, 5]}
+    foreach: {train_files: [15, 240, 60], agent: [raw, dual, dual_raw, hard], seed: [1, 2, 3, 4, 5]}
+  - name: agents_masks
+    after: [attention]
+    fit: [configs/trainer/agent.yaml, configs/data/driving.yaml, "configs/agents/{agent}.yaml",
+          configs/study/agents.yaml]
+    run_name: agents/files{train_files}/{agent}/seed{seed}
+    args: [--seed_everything, "{seed}", --data.init_args.root, "{data}/corl2017",
+           --data.init_args.train_files, "{train_files}"]
+    foreach: {train_files: [15, 240, 60], agent: [soft, baseline], seed: [1, 2, 3, 4, 5]}
   # 6. closed loop at the largest size only: its 30 agent runs, the expert and the image-blind agent (Table III)
   - name: drive
-    after: [agents]
+    after: [agents, agents_masks]
     run: >-
       drive --config configs/study/drive.yaml
       --agents '[expert, blind, "{logs}/agents/files{train_files}/*/seed*"]'

@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from PIL import Image  # Pillow comes with matplotlib, a dependency of the package
+from PIL import Image
 
 from gazeattn.errors import GazeattnError
 from gazeattn.synthetic.config import CilSpec, Mount
