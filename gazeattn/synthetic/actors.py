@@ -9,9 +9,10 @@ from gazeattn.synthetic.expert import PEDESTRIAN_GAP, VEHICLE_GAP, longitudinal,
 from gazeattn.synthetic.route import STEP, STOP_BEFORE_NODE, STOP_LINE_BEFORE_NODE, Route, plan_route
 from gazeattn.synthetic.town import ROAD_HALF, SIDEWALK, Town, right_of
 
-__all__ = ["LightSchedule", "Traffic", "Pedestrians", "GREEN", "YELLOW", "RED", "red_light_stop"]
+__all__ = ["LightSchedule", "Traffic", "Pedestrians", "GREEN", "YELLOW", "RED", "OFF", "red_light_stop"]
 
 GREEN, YELLOW, RED = 0, 1, 2
+OFF = 3  # a light out of service: no light rules the junction (the right of way does; synthetic/junctions.py)
 GREEN_S, YELLOW_S, ALL_RED_S = 9.0, 2.5, 1.5
 PERIOD = 2 * (GREEN_S + YELLOW_S + ALL_RED_S)
 
@@ -58,7 +59,8 @@ def red_light_stop(route: Route, s: float, v: float, states: np.ndarray) -> floa
 
 
 class Traffic:
-    """Other vehicles, each following its own random route on rails with the expert's speed rules."""
+    """Other vehicles, each following its own random route on rails with the expert's speed rules (the right of
+    way inside junctions included: synthetic/junctions.py)."""
 
     def __init__(self, town: Town, rng: np.random.Generator, count: int, horizon_m: float, avoid: np.ndarray):
         self.routes: list[Route] = []
@@ -100,10 +102,12 @@ class Traffic:
             pts[i], arcs[i] = r.points[idx], r.s[idx]
         return pts, arcs
 
-    def step(self, dt: float, states: np.ndarray, ego_pos: np.ndarray, peds: np.ndarray, ego_blocker: int) -> None:
+    def step(self, dt: float, states: np.ndarray, ego_pos: np.ndarray, peds: np.ndarray, ego_blocker: int,
+             give_way: np.ndarray) -> None:
         """Advance every vehicle by dt: speed rules against lights, the ego, each other and pedestrians.
 
         ego_blocker: the vehicle the ego waits for (-1 if none); that one ignores the ego, so neither deadlocks.
+        give_way: (N,) arc length where each vehicle stops to give way at a junction (inf: none; RightOfWay).
         """
         if not len(self):
             return
@@ -117,15 +121,15 @@ class Traffic:
         mutual = (blocker > 0) & (blocker[np.maximum(blocker - 1, 0)] == np.arange(n) + 1) & (np.arange(n) < blocker - 1)
         blocked[mutual | ((blocker == 0) & (np.arange(n) == ego_blocker))] = np.inf  # the lower index goes first
         m_ped = int(15.0 / STEP)
-        if len(peds):
-            d2p = ((pts[:, :m_ped, None, :] - peds[None, None]) ** 2).sum(-1)
-            s_ped, _ = _first_hit(d2p < 1.8**2, arcs[:, :m_ped])
-        else:
-            s_ped = np.full(n, np.inf)
+        s_ped = np.full(n, np.inf)
+        if len(peds):  # only vehicles within reach of a pedestrian's point (15 m ahead + 1.8 m) can meet one
+            near = np.flatnonzero((((pos[:, None] - peds[None]) ** 2).sum(-1) < (15.0 + STEP + 1.8) ** 2).any(1))
+            d2p = ((pts[near, :m_ped, None, :] - peds[None, None]) ** 2).sum(-1)
+            s_ped[near], _ = _first_hit(d2p < 1.8**2, arcs[near, :m_ped])
         for i, r in enumerate(self.routes):
             stops = {
                 "light": red_light_stop(r, self.s[i], self.v[i], states),
-                "vehicle": blocked[i] - VEHICLE_GAP,
+                "vehicle": min(blocked[i] - VEHICLE_GAP, give_way[i]),
                 "pedestrian": s_ped[i] - PEDESTRIAN_GAP,
                 "end": r.length - 1.0,
             }
@@ -180,8 +184,19 @@ class Pedestrians:
         return self.start + self.u * self.t[:, None] + right_of(self.u) * self.lat[:, None]
 
     def on_road(self) -> np.ndarray:
-        """(K, 2) positions of the pedestrians on the carriageway or at its kerb: the only ones a lane can meet."""
-        return self.positions()[np.abs(self.lat) < ROAD_HALF + 0.5]
+        """(K, 2) points of the carriageway the pedestrians take: where each one on the road or at its kerb stands,
+        and every metre (or less) of the rest of each crossing's way over the road (the lanes it will cross)."""
+        kerb = ROAD_HALF + 0.5
+        here = self.positions()[np.abs(self.lat) < kerb]
+        k = np.flatnonzero(self.crossing)
+        if not len(k):
+            return here
+        target = -self.side[k] * (ROAD_HALF + SIDEWALK / 2)
+        steps = int(np.ceil(2 * (ROAD_HALF + SIDEWALK)))  # at most 1 m apart over a whole crossing
+        lat = self.lat[k, None] + (target - self.lat[k])[:, None] * np.linspace(0.0, 1.0, steps + 1)[None]  # (K, S)
+        at = self.start[k] + self.u[k] * self.t[k, None]  # (K, 2) where each crossing meets the road's axis
+        way = at[:, None] + right_of(self.u[k])[:, None] * lat[..., None]  # (K, S, 2)
+        return np.concatenate([here, way[np.abs(lat) < kerb]])
 
     def yaws(self) -> np.ndarray:
         """(N,) headings in radians (walking direction)."""

@@ -1,8 +1,8 @@
 """The expert driver (the paper's CARLA autopilot): pure pursuit on the lane centre and rule-based speed control.
 
-It stops at red (and catchable yellow) lights, behind vehicles and for pedestrians in its lane, and at the end
-of its route. Optional noise perturbs the executed steering (as the CIL data collector does); the recorded
-controls stay the clean ones.
+It stops at red (and catchable yellow) lights, behind vehicles, for pedestrians in its lane or about to cross
+it, where it must give way inside a junction (synthetic/junctions.py), and at the end of its route. Optional
+noise perturbs the executed steering (as the CIL data collector does); the recorded controls stay the clean ones.
 """
 
 from __future__ import annotations

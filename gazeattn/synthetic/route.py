@@ -9,7 +9,7 @@ import numpy as np
 from gazeattn.synthetic.town import LANE, ROAD_HALF, Town, right_of
 from gazeattn.vocab import COMMAND_INDEX
 
-__all__ = ["Junction", "Route", "plan_route", "TURN_IN", "COMMAND_DISTANCE"]
+__all__ = ["Junction", "Route", "plan_route", "route_along", "TURN_IN", "COMMAND_DISTANCE"]
 
 TURN_IN = 7.0  # a turn's curve starts this far before the junction centre and ends as far after it
 COMMAND_DISTANCE = 20.0  # metres before a junction's curve at which the planner gives its command
@@ -21,7 +21,8 @@ STOP_BEFORE_NODE = STOP_LINE_BEFORE_NODE + 1.0 + 2.3
 
 @dataclass
 class Junction:
-    """A junction on the route: its command, the arc lengths of its curve and of the red-light stop point."""
+    """A junction on the route: its command, the arc lengths of its curve and of the red-light stop point, and
+    the move through it (from node `came_from` to node `goes_to`)."""
 
     node: int
     command: int  # COMMAND_INDEX of left, right or straight
@@ -29,6 +30,8 @@ class Junction:
     s_exit: float
     s_stop: float  # where the vehicle centre halts for a red light
     light: int  # row in the town's light arrays of the light facing this approach
+    came_from: int = -1
+    goes_to: int = -1
 
     @property
     def s_command(self) -> float:
@@ -120,11 +123,8 @@ def plan_route(town: Town, rng: np.random.Generator, length: float, start: tuple
     span = float(np.linalg.norm(town.nodes[cur] - town.nodes[prev]))
     if start_offset is None:
         start_offset = rng.uniform(TURN_IN + 2.0, span - TURN_IN - COMMAND_DISTANCE - 2.0)
-    d0 = (town.nodes[cur] - town.nodes[prev]) / span
-    poly = [town.nodes[prev] + d0 * start_offset + right_of(d0) * LANE]
-    marks = []  # (poly index of entry, poly index of exit, node, command, light row)
+    nodes = [prev, cur]
     total = span - start_offset
-    light_row = {int(o): k for k, o in enumerate(town.light_obj)}
     planned = dict(tally) if tally is not None else {}
     while total < length + 2 * TURN_IN:
         options = [m for m in town.neighbours[cur] if m != prev] or [prev]
@@ -132,6 +132,29 @@ def plan_route(town: Town, rng: np.random.Generator, length: float, start: tuple
             used = [planned.get(_turn_command(town, prev, cur, m), 0) for m in options]
             options = [m for m, n in zip(options, used, strict=True) if n == min(used)]
         nxt = options[rng.integers(len(options))]
+        if town.is_junction(cur):
+            command = _turn_command(town, prev, cur, nxt)
+            planned[command] = planned.get(command, 0) + 1
+        total += float(np.linalg.norm(town.nodes[nxt] - town.nodes[cur]))
+        prev, cur = cur, nxt
+        nodes.append(nxt)
+    route = route_along(town, nodes, start_offset, length)
+    for j in route.junctions if tally is not None else ():  # only the junctions the route keeps count
+        tally[j.command] = tally.get(j.command, 0) + 1
+    return route
+
+
+def route_along(town: Town, nodes: list[int], start_offset: float, length: float = np.inf) -> Route:
+    """The route through the node sequence `nodes` (each one a neighbour of the one before), starting
+    start_offset metres from nodes[0] towards nodes[1] on the right-hand lane, cut at `length` metres; it ends
+    TURN_IN before its last node."""
+    prev, cur = nodes[0], nodes[1]
+    span = float(np.linalg.norm(town.nodes[cur] - town.nodes[prev]))
+    d0 = (town.nodes[cur] - town.nodes[prev]) / span
+    poly = [town.nodes[prev] + d0 * start_offset + right_of(d0) * LANE]
+    marks = []  # (poly index of entry, poly index of exit, node, command, light row, from node, to node)
+    light_row = {int(o): k for k, o in enumerate(town.light_obj)}
+    for nxt in nodes[2:]:
         p = town.nodes[cur]
         d_in = (p - town.nodes[prev]) / np.linalg.norm(p - town.nodes[prev])
         d_out = (town.nodes[nxt] - p) / np.linalg.norm(town.nodes[nxt] - p)
@@ -145,9 +168,7 @@ def plan_route(town: Town, rng: np.random.Generator, length: float, start: tuple
             corner = entry + d_in * float(np.dot(exit_ - entry, d_in))
             poly += list(_bezier(entry, corner, exit_))
         if town.is_junction(cur):
-            marks.append((i0, len(poly) - 1, cur, command, light_row[town.lights[(prev, cur)]]))
-            planned[command] = planned.get(command, 0) + 1
-        total += float(np.linalg.norm(town.nodes[nxt] - p))
+            marks.append((i0, len(poly) - 1, cur, command, light_row[town.lights[(prev, cur)]], prev, nxt))
         prev, cur = cur, nxt
     d_last = (town.nodes[cur] - town.nodes[prev]) / np.linalg.norm(town.nodes[cur] - town.nodes[prev])
     poly.append(town.nodes[cur] - d_last * TURN_IN + right_of(d_last) * LANE)
@@ -158,10 +179,8 @@ def plan_route(town: Town, rng: np.random.Generator, length: float, start: tuple
     pts, heading, s = pts[keep], heading[keep], s[keep]
     junctions = [
         Junction(node=n, command=cmd, s_entry=float(cum[i0]), s_exit=float(cum[i1]),
-                 s_stop=float(cum[i0]) - (STOP_BEFORE_NODE - TURN_IN), light=lr)
-        for i0, i1, n, cmd, lr in marks
+                 s_stop=float(cum[i0]) - (STOP_BEFORE_NODE - TURN_IN), light=lr, came_from=a, goes_to=b)
+        for i0, i1, n, cmd, lr, a, b in marks
         if cum[i1] <= s[-1]
     ]
-    for j in junctions if tally is not None else ():  # only the junctions the route keeps count
-        tally[j.command] = tally.get(j.command, 0) + 1
     return Route(pts, heading, s, curvature=np.gradient(heading) / STEP, junctions=junctions)

@@ -9,6 +9,7 @@ import numpy as np
 
 from gazeattn.synthetic.actors import LightSchedule, Pedestrians, Traffic, red_light_stop
 from gazeattn.synthetic.expert import PEDESTRIAN_GAP, VEHICLE_GAP, Controls, Expert, corridor_hit
+from gazeattn.synthetic.junctions import RightOfWay
 from gazeattn.synthetic.mesh import Faces, box_faces, concat_faces
 from gazeattn.synthetic.route import TURN_IN, Route, plan_route
 from gazeattn.synthetic.town import Town
@@ -84,6 +85,7 @@ class World:
         self.peds = Pedestrians(town, rng, pedestrians)
         self.vehicle_id0 = town.num_objects  # object ids: town objects, then vehicles, then pedestrians
         self.ped_id0 = town.num_objects + len(self.traffic)
+        self.right_of_way = RightOfWay(town)
         self._blocker = -1
         self._executed = Controls(0.0, 0.0, 1.0)
 
@@ -91,7 +93,13 @@ class World:
         """(L,) current state of every traffic light."""
         return self.lights.states(self.t)
 
-    def _stops(self, states: np.ndarray) -> dict[str, float]:
+    def give_way(self, states: np.ndarray) -> np.ndarray:
+        """(1 + N,) where the ego (row 0) and each other vehicle must stop to give way at a junction (inf: none)."""
+        s = np.concatenate(([self.ego.s], self.traffic.s))
+        v = np.concatenate(([self.ego.v], self.traffic.v))
+        return self.right_of_way.update(self.t, [self.route, *self.traffic.routes], s, v, states)
+
+    def _stops(self, states: np.ndarray, give_way: float) -> dict[str, float]:
         ego, route = self.ego, self.route
         npc, _ = self.traffic.poses()
         s_vehicle = corridor_hit(route, ego.s, npc, 1.6, 25.0)
@@ -100,7 +108,7 @@ class World:
             self._blocker = int(np.argmin(np.linalg.norm(npc - route.point(s_vehicle), axis=1)))
         return {
             "light": red_light_stop(route, ego.s, ego.v, states),
-            "vehicle": s_vehicle - VEHICLE_GAP,
+            "vehicle": min(s_vehicle - VEHICLE_GAP, give_way),
             "pedestrian": corridor_hit(route, ego.s, self.peds.on_road(), 1.8, 15.0) - PEDESTRIAN_GAP,
             "end": route.length - 1.0,
         }
@@ -114,7 +122,8 @@ class World:
     def observe(self, dt: float) -> Frame:
         """The frame at the current time: ego state and the expert's controls for the next dt seconds."""
         ego = self.ego
-        clean, reason = ego.control(self._stops(self.light_states()))
+        states = self.light_states()
+        clean, reason = ego.control(self._stops(states, self.give_way(states)[0]))
         executed, noise = ego.noisy(clean, _substeps(dt)[1])
         self._executed = executed
         j = self.route.next_junction(ego.s)
@@ -134,15 +143,16 @@ class World:
         n, h = _substeps(dt)
         for k in range(n):
             states = self.light_states()
+            give_way = self.give_way(states)
             if controls is not None:
                 self._executed = controls
             elif k:
-                clean, _ = ego.control(self._stops(states))
+                clean, _ = ego.control(self._stops(states, give_way[0]))
                 self._executed, _ = ego.noisy(clean, h)
             ego.apply(self._executed, h)
             npc, _ = self.traffic.poses()
             peds = self.peds.on_road()
-            self.traffic.step(h, states, ego.pos, peds, self._blocker)
+            self.traffic.step(h, states, ego.pos, peds, self._blocker, give_way[1:])
             self.peds.step(h, np.concatenate([ego.pos[None], npc]))
             self.t += h
 
