@@ -1,5 +1,7 @@
-"""Speed of gazeattn/Drive-v0 (one core): environment steps/s with the CoRL2017 camera rendering every step,
-and agent steps/s: a 1/8-width CIL in the loop, and the same with the demo gaze model in the loop.
+"""Speed of gazeattn/Drive-v0 (one core): env steps/s, agent steps/s, batched driving's episodes per CPU-second.
+
+Environment steps/s with the CoRL2017 camera rendering every step, and agent steps/s: a 1/8-width CIL in the
+loop, and the same with the demo gaze model in the loop.
 
 An env step simulates 0.1 s (world, traffic, infractions) and renders `rgb` at 200x88 and `rgb_hires` at
 256x112 (the demo's CIL camera). CPU time is shared and noisy, so each figure is also printed as a ratio
@@ -13,7 +15,16 @@ gaze model in the loop (IntentionBranched of the demo's sizes: 4 frames, 32 / 64
 Farneback flow at 64 px with the demo cache's settings, the map, the hard mask). Random weights unless
 `--gaze RUN` names a trained gaze run; the precision `gazeattn drive` uses here (bf16 autocast where native).
 
-`python benchmarks/bench_drive.py [--gaze lightning_logs/demo/gaze/intention]`
+Batched driving: episodes per CPU-second of `gazeattn drive`'s two ways, in one run: one at a time
+(`run_episode`, batch 1) and `--batch` episodes side by side (`run_batched`: one DriveVectorEnv, the agent and its
+gaze model once per step on the slots' frames). The episodes: straight and one_turn in CoRL2017's four conditions,
+`--episodes` per cell (the demo's drive has 1), driven to their natural end by the expert's controls while the
+agent computes its own (dropped), so every way does the same env work and the same agent work. Each way is
+measured `--rounds` times in turn (the best of each), and each ratio is against one at a time of the same run.
+`torch default kernels` is one at a time as it ran before batched driving (no
+`gazeattn.models.batch_invariant`): the price of the identity guarantee alone.
+
+`python benchmarks/bench_drive.py [--gaze lightning_logs/demo/gaze/intention] [--batch 4 8 16] [--episodes 2] [--rounds 2]`
 """
 
 from __future__ import annotations
@@ -25,8 +36,11 @@ import cv2
 import numpy as np
 import torch
 
+from gazeattn.driving.agents import ExpertAgent
 from gazeattn.driving.attention import OnlineAttention, OnlineClips
 from gazeattn.driving.checkpoint_agent import CheckpointAgent
+from gazeattn.driving.runner import make_env, make_vector_env, run_batched, run_episode
+from gazeattn.driving.suite import Suite
 from gazeattn.models.cil import CIL
 from gazeattn.models.dreyeve import IntentionBranched
 from gazeattn.synthetic.env import DriveEnv
@@ -81,12 +95,91 @@ def agents(gaze_run: str | None) -> dict[str, CheckpointAgent]:
             "hard": CheckpointAgent(CIL(width=0.125, dropout=0.0), "hard", "hard", attention=gaze)}
 
 
+class ExpertDriven:
+    """`agent`'s work at every step (its controls computed and dropped), the expert's controls driven."""
+
+    def __init__(self, agent: CheckpointAgent) -> None:
+        self.agent, self.expert, self.name = agent, ExpertAgent(), agent.name
+
+    def reset(self, slot: int = 0) -> None:
+        self.agent.reset(slot)
+
+    def act(self, obs: dict, info: dict) -> np.ndarray:
+        self.agent.act(obs, info)
+        return self.expert.act(obs, info)
+
+    def act_batch(self, obs: dict, infos: list, slots: list) -> np.ndarray:
+        self.agent.act_batch(obs, infos, slots)
+        return self.expert.act_batch(obs, infos, slots)
+
+
+def episodes_per_cpu_second(agent: CheckpointAgent, plan: list, batch: int) -> tuple[float, int]:
+    """Episodes per CPU-second (and steps driven) of `plan`, one at a time (batch 1) or `batch` side by side."""
+    driver, steps = ExpertDriven(agent), 0
+    start = time.process_time()
+    if batch == 1:
+        envs: dict = {}
+        for spec in plan:
+            key = (spec.town, spec.weather, spec.task)
+            env = envs[key] = envs.get(key) or make_env(spec)
+            steps += round(run_episode(env, spec, driver)["duration"] * env.cam.fps)
+    else:
+        venv = make_vector_env(batch, plan[0])
+        steps = sum(round(r["duration"] * 10) for _, r in run_batched(venv, plan, driver))
+    return len(plan) / (time.process_time() - start), steps
+
+
+def default_kernels(agent: CheckpointAgent) -> CheckpointAgent:
+    """The agent with torch's default kernels again (its nets without `batch_invariant`'s layer methods)."""
+    nets = [agent.model] + ([agent.attention.predictor] if agent.attention is not None else [])
+    for m in (m for net in nets for m in net.modules()):
+        for name in ("_conv_forward", "forward", "_batch_invariant"):
+            vars(m).pop(name, None)
+    return agent
+
+
+def batched(args: argparse.Namespace) -> None:
+    """Episodes per CPU-second, batched against one at a time (see the module docstring)."""
+    plan = Suite(tasks=["straight", "one_turn"], episodes=args.episodes).plan()
+    for name in args.agents:
+        agent, default = agents(args.gaze)[name], default_kernels(agents(args.gaze)[name])
+        ways = {"one at a time": (agent, 1), **{f"batch {b}": (agent, b) for b in args.batch},
+                "torch default kernels, one at a time": (default, 1)}
+        for a in (agent, default):
+            episodes_per_cpu_second(a, plan[:1], 1)  # warm-up
+        best: dict[str, float] = {}
+        for _ in range(args.rounds):  # each way in turn, `rounds` times: the best of each
+            for way, (a, b) in ways.items():
+                rate, steps = episodes_per_cpu_second(a, plan, b)
+                best[way] = max(best.get(way, 0.0), rate)
+        what = "1/8-width CIL" if name == "raw" else "1/8-width CIL + demo gaze model in the loop"
+        print(f"batched {name} ({what}), {len(plan)} episodes ({steps} steps), one CPU thread, best of "
+              f"{args.rounds}:")
+        alone = best["one at a time"]
+        for way, rate in best.items():
+            print(f"  {way:37s} {rate:6.3f} episodes per CPU-second ({rate * steps / len(plan):5.1f} steps): "
+                  f"{rate / alone:.2f}x")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--gaze", help="a trained gaze run folder (default: the demo's sizes, random weights)")
+    parser.add_argument("--batch", type=int, nargs="+", default=[4, 8, 16], help="batch sizes to measure")
+    parser.add_argument("--episodes", type=int, default=2, help="episodes per cell of the batched comparison")
+    parser.add_argument("--agents", nargs="+", default=["hard"], choices=["raw", "hard"],
+                        help="agents of the batched comparison")
+    parser.add_argument("--rounds", type=int, default=2, help="times each way of the batched comparison is measured")
+    parser.add_argument("--only-batched", action="store_true", help="only the batched comparison")
     args = parser.parse_args()
     cv2.setNumThreads(1)
     torch.set_num_threads(1)
+    if not args.only_batched:
+        steps(args)
+    batched(args)
+
+
+def steps(args: argparse.Namespace) -> None:
+    """Env and agent steps per second (see the module docstring)."""
     for task, weather in (("navigation", "ClearNoon"), ("navigation_dynamic", "ClearNoon"),
                           ("navigation_dynamic", "SoftRainSunset")):
         env = DriveEnv(town="Town01", weather=weather, task=task)

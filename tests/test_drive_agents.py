@@ -60,7 +60,8 @@ def test_online_maps_are_the_maps_gazeattn_predict_writes(runs, episode, tmp_pat
     commands = [int(o["command"]) for o in episode]
     assert {COMMANDS[c] for c in commands} == {"follow", "left", "none"}  # three branches of the gaze model
 
-    # the same frames as a CoRL2017 file: one episode (game time 100 ms a step, the ego's positions)
+    # the same frames as a CoRL2017 file: one episode (game time 100 ms a step, the ego's positions), predicted in
+    # batches of 5 of mixed commands (gazeattn.models.batch_invariant: a map is the same in any batch)
     n = len(episode)
     targets = np.zeros((n, 28), np.float32)
     targets[:, 8:10] = [o["pos"] for o in episode]
@@ -73,7 +74,7 @@ def test_online_maps_are_the_maps_gazeattn_predict_writes(runs, episode, tmp_pat
     sizes = [f"--model.init_args.model.init_args.{k}={v}" for k, v in GAZE_SIZES.items()]
     assert main(["predict", *attention_configs(), f"--model.init_args.checkpoint={runs['gaze']}", *sizes,
                  f"--data.init_args.root={root}", f"--data.init_args.cache={runs['cache']}",
-                 "--data.init_args.frames=4", "--data.init_args.splits=[SeqTrain]", "--data.init_args.batch_size=1",
+                 "--data.init_args.frames=4", "--data.init_args.splits=[SeqTrain]", "--data.init_args.batch_size=5",
                  "--data.init_args.num_workers=0", "--trainer.enable_progress_bar=false"]) == 0
     with h5py.File(root / "attention" / "SeqTrain" / "data_00000.h5", "r") as f:
         offline = f["attention"][()]
@@ -106,7 +107,7 @@ def test_the_agents_batch_is_the_data_modules(runs, episode, input):
                   "command": np.int64(o["command"])}
         if input in ("hard", "soft", "dual"):
             sample["attention"] = reference.step(o["rgb_hires"], int(o["command"]))
-            np.testing.assert_array_equal(agent.last_attention, sample["attention"])
+            np.testing.assert_array_equal(agent.last_attention[0], sample["attention"])
         expected = collate([sample])
         assert set(batch) == set(expected)
         for k in expected:

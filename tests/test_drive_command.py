@@ -1,4 +1,4 @@
-"""`gazeattn drive`: one line per episode, resumed after a kill to the same file, workers, videos, bad input."""
+"""`gazeattn drive`: one line per episode, resumed after a kill to the same file, workers, batches, videos, bad input."""
 
 from __future__ import annotations
 
@@ -94,9 +94,19 @@ def test_workers_drive_the_same_episodes(driven, setup):
     tmp, path, config = setup
     out, data = driven
     raw = str(tmp / "agents" / "raw" / "seed1")
-    drive(**{**config, "agents": ["expert", raw], "out": str(tmp / "workers"), "workers": 2})
+    drive(**{**config, "agents": ["expert", raw], "out": str(tmp / "workers"), "workers": 2, "batch": 2})
     mine = [x for x in data.decode().splitlines() if json.loads(x)["agent"] in ("expert", "raw")]
     assert (tmp / "workers" / EPISODES).read_text().splitlines() == mine
+
+
+def test_one_at_a_time_drives_the_lines_of_batched_driving(driven, setup):
+    tmp, path, config = setup
+    out, data = driven  # batched (the default), videos included
+    blind, hard = "blind", str(tmp / "agents" / "hard" / "seed1")
+    summary = drive(**{**config, "agents": [blind, hard], "out": str(tmp / "alone"), "batch": 1})
+    assert summary["driven"] == 4
+    mine = [x for x in data.decode().splitlines() if json.loads(x)["agent"] in ("blind", "hard")]
+    assert (tmp / "alone" / EPISODES).read_text().splitlines() == mine
 
 
 def test_max_steps_ends_every_episode_unfinished_after_that_many_steps(setup):
@@ -116,6 +126,7 @@ def test_max_steps_ends_every_episode_unfinished_after_that_many_steps(setup):
     (["--conditions=[tundra]"], "conditions: unknown condition 'tundra'"),
     (["--episodes=0"], "episodes: must be >= 1"),
     (["--max_steps=0"], "max_steps: must be >= 1"),
+    (["--batch=0"], "batch: must be >= 1"),
     (["--gaze=null"], "gaze: the 'hard' agent"),
     (["--corl2017=null"], "corl2017: the blind agent needs"),
     (["--agents=[nowhere/*]"], "agents: 'nowhere/\\*' matches no run folder"),

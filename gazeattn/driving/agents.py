@@ -3,10 +3,15 @@
 ExpertAgent: the world's autopilot (info['expert']), the upper bound. BlindAgent: per-command mean
 controls, blind to the image and to speed, the lower bound (the means are Table II's blind_mean numbers:
 `gazeattn.data.command_means.command_means`, computed once there).
+
+Batched driving (`gazeattn.driving.runner.run_batched`) drives several episodes at once, one per slot: `reset(slot)`
+as an episode starts in a slot, `act_batch` on the observations of the slots under way, one row each, each row
+what `act` gives for that episode alone.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
@@ -18,13 +23,16 @@ __all__ = ["Agent", "ExpertAgent", "BlindAgent"]
 
 
 class Agent(Protocol):
-    """What the runner drives with: a name, `reset` at each episode's start and `act` at every step."""
+    """What the runner drives with: a name, `reset` at each episode's start and `act` (one episode) or `act_batch`
+    (obs {key: (B, ...)}, one info per row, the rows' slots) at every step."""
 
     name: str
 
-    def reset(self) -> None: ...
+    def reset(self, slot: int = 0) -> None: ...
 
     def act(self, obs: dict, info: dict) -> np.ndarray: ...
+
+    def act_batch(self, obs: dict[str, np.ndarray], infos: Sequence[dict], slots: Sequence[int]) -> np.ndarray: ...
 
 
 class ExpertAgent:
@@ -32,12 +40,16 @@ class ExpertAgent:
 
     name = "expert"
 
-    def reset(self) -> None:
+    def reset(self, slot: int = 0) -> None:
         """Nothing to reset."""
 
     def act(self, obs: dict, info: dict) -> np.ndarray:
         """(3,) float32 steer, throttle, brake."""
         return np.asarray(info["expert"], dtype=np.float32)
+
+    def act_batch(self, obs: dict[str, np.ndarray], infos: Sequence[dict], slots: Sequence[int]) -> np.ndarray:
+        """(B, 3) float32 each row's expert controls."""
+        return np.stack([self.act({}, info) for info in infos])
 
 
 class BlindAgent:
@@ -67,9 +79,13 @@ class BlindAgent:
             raise GazeattnError(f"means: expected a ({len(COMMANDS)}, >= 3) table in COMMANDS order, got {table.shape}")
         return cls({c: tuple(row[:3].tolist()) for c, row in zip(COMMANDS, table, strict=True)})
 
-    def reset(self) -> None:
+    def reset(self, slot: int = 0) -> None:
         """Nothing to reset."""
 
     def act(self, obs: dict, info: dict) -> np.ndarray:
         """(3,) float32 the current command's mean controls."""
         return self.table[int(obs["command"])].copy()
+
+    def act_batch(self, obs: dict[str, np.ndarray], infos: Sequence[dict], slots: Sequence[int]) -> np.ndarray:
+        """(B, 3) float32 each row's command's mean controls."""
+        return self.table[np.asarray(obs["command"], dtype=np.int64).reshape(-1)]

@@ -5,11 +5,14 @@ start), resized and with Farneback flow exactly as `DrivingClips` (its `clip_fra
 with the gaze cache's sizes and flow settings), the gaze model's branch of the current command, the map resized
 and max-scaled by `AttentionPredictor.forward`, quantised as the sidecars store it (`stored_maps`, uint8), in the
 precision `gazeattn predict` runs it with (`gazeattn.precision.precision_for` of the predictor's model_kind: fp32).
+Batched driving keeps one clip per slot (an episode under way) and runs the model once on the slots' frames;
+`AttentionPredictor` computes each map as a batch of one would (`gazeattn.models.batch_invariant`).
 """
 
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +53,10 @@ class OnlineClips:
         """Forget the episode: the next frame starts a new one."""
         self.clip.clear()
 
+    def like(self) -> OnlineClips:
+        """An empty clip of the same settings (another episode's)."""
+        return OnlineClips(self.frames, self.full, self.coarse, self.flow_scale, self.params, self.quant, self.domains)
+
     def push(self, hires: np.ndarray) -> dict[str, torch.Tensor]:
         """Add the current frame (H, W, 3) uint8; its gaze sample {rgb,flow}_coarse (C, T, Hc, Wc), _last (C, Hf, Wf)."""
         frame = clip_frame(hires, self.full, self.coarse)
@@ -64,11 +71,15 @@ class OnlineClips:
 
 
 class OnlineAttention:
-    """The attention map (88, 200) uint8 of each frame driven, from a gaze run's intention-branched model."""
+    """The attention map (88, 200) uint8 of each frame driven, from a gaze run's intention-branched model.
+
+    One clip per slot: slot 0 is `clips`, the one `reset()` and `step` drive; `step_batch` drives several.
+    """
 
     def __init__(self, predictor: AttentionPredictor, clips: OnlineClips, precision: str | None = None) -> None:
         self.predictor, self.clips = predictor, clips
         self.autocast = (precision or precision_for("cpu", predictor.model_kind)) == BF16  # fp32, as predict runs
+        self.episodes: dict[int, OnlineClips] = {0: clips}
 
     @classmethod
     def from_run(cls, gaze_run: str | Path, cache: str | Path | None = None) -> OnlineAttention:
@@ -84,14 +95,27 @@ class OnlineAttention:
         return cls(predictor, OnlineClips.from_cache(cache, int(args.get("frames", 16)),
                                                      tuple(args.get("domains", ("rgb", "flow")))))
 
-    def reset(self) -> None:
-        """A new episode starts."""
-        self.clips.reset()
+    def reset(self, slot: int = 0) -> None:
+        """A new episode starts in `slot`."""
+        if slot in self.episodes:
+            self.episodes[slot].reset()
+        else:
+            self.episodes[slot] = self.clips.like()
 
     def step(self, hires: np.ndarray, command: int) -> np.ndarray:
-        """The current frame's map (88, 200) uint8, max-scaled, as its sidecar row would hold it."""
-        batch = {k: v[None] for k, v in self.clips.push(hires).items()}
-        batch["command"] = torch.tensor([int(command)], dtype=torch.long)
+        """The current frame's map (88, 200) uint8, max-scaled, as its sidecar row would hold it (slot 0)."""
+        return self.step_batch([hires], [command], [0])[0]
+
+    def step_batch(self, hires: Sequence[np.ndarray], commands: Sequence[int], slots: Sequence[int]) -> np.ndarray:
+        """The maps (B, 88, 200) uint8 of the current frames (B of (H, W, 3) uint8) of the episodes in `slots`
+        under their commands: each slot's clip gets its frame, the model runs once on the B clips."""
+        samples = []
+        for frame, slot in zip(hires, slots, strict=True):
+            if slot not in self.episodes:
+                self.reset(slot)
+            samples.append(self.episodes[slot].push(frame))
+        batch = {k: torch.stack([s[k] for s in samples]) for k in samples[0]}
+        batch["command"] = torch.tensor([int(c) for c in commands], dtype=torch.long)
         with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.autocast):
             maps = self.predictor(batch)
-        return stored_maps(maps[0].float().numpy(), "uint8")
+        return stored_maps(maps.float().numpy(), "uint8")

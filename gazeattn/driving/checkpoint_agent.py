@@ -6,10 +6,13 @@ into the agents' batch by `gazeattn.data.driving_batch.to_model_batch` (frames t
 with the attention map and lam; dual: `image_masked`; dual_raw: the raw frame on both stacks). Hard, soft and
 dual agents get the map from the gaze model in the loop (`OnlineAttention`), baseline the mean map G stored
 beside the sidecars it trained with. Controls: the net's steer, throttle, brake, clipped to the action space.
+`act_batch` does the same for the observations of several episodes (slots) in one call of the gaze model and
+one of the net, each row what `act` gives for it alone (the net through `gazeattn.models.batch_invariant`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +23,7 @@ from gazeattn.data.sidecars import read_mean_map
 from gazeattn.driving.attention import OnlineAttention
 from gazeattn.driving.loading import load_run_model
 from gazeattn.errors import DataError, GazeattnError
+from gazeattn.models.batch_invariant import batch_invariant
 from gazeattn.precision import BF16, precision_for
 
 __all__ = ["CheckpointAgent", "AGENT_MODELS", "AGENT_TASK"]
@@ -41,11 +45,11 @@ class CheckpointAgent:
             raise GazeattnError(f"gaze: the {input!r} agent {run or name} needs attention maps: give a gaze run")
         if input == "baseline" and mean_map is None:
             raise GazeattnError(f"{run or name}: the 'baseline' agent needs the mean fixation map G")
-        self.model, self.input, self.name, self.seed, self.run = model.eval(), input, name, seed, run
+        self.model, self.input, self.name, self.seed, self.run = batch_invariant(model.eval()), input, name, seed, run
         self.lam, self.speed_factor, self.attention = float(lam), np.float32(speed_factor), attention
         self.mean_map = torch.from_numpy(np.asarray(mean_map, np.float32)) if mean_map is not None else None
         self.autocast = (precision or precision_for("cpu", "agent")) == BF16  # as `gazeattn test` runs agents
-        self.last_attention: np.ndarray | None = None  # the map of the last step (88, 200) uint8, for videos
+        self.last_attention: dict[int, np.ndarray] = {}  # slot -> the map (88, 200) uint8 of its last step (videos)
 
     @classmethod
     def from_run(cls, run: str | Path, gaze: OnlineAttention | None = None) -> CheckpointAgent:
@@ -63,27 +67,37 @@ class CheckpointAgent:
         return cls(model, input, name, cfg.seed, float(cfg.data_args.get("lam", 0.5)),
                    float(cfg.data_args.get("speed_factor", 25.0)), gaze, mean_map, str(run))
 
-    def reset(self) -> None:
-        """A new episode: the gaze model's clip starts again."""
+    def reset(self, slot: int = 0) -> None:
+        """A new episode in `slot`: its gaze clip starts again."""
         if self.attention is not None:
-            self.attention.reset()
-        self.last_attention = None
+            self.attention.reset(slot)
+        self.last_attention.pop(slot, None)
 
     def batch(self, obs: dict) -> dict[str, torch.Tensor]:
-        """The agents' batch of one observation (B = 1), as the DrivingDataModule makes it from the loader's."""
-        command = int(obs["command"])
+        """The agents' batch of one observation (B = 1, slot 0), as the DrivingDataModule makes it."""
+        return self.batch_rows({k: np.asarray(v)[None] for k, v in obs.items()}, [0])
+
+    def batch_rows(self, obs: dict[str, np.ndarray], slots: Sequence[int]) -> dict[str, torch.Tensor]:
+        """The agents' batch of B observations of the episodes in `slots` ({rgb (B, 88, 200, 3), rgb_hires, speed
+        (B, 1), command (B,)}), as the DrivingDataModule makes it from the loader's."""
+        command = np.asarray(obs["command"], dtype=np.int64).reshape(-1)
         rgb = np.ascontiguousarray(obs["rgb"], dtype=np.uint8)
-        loader = {"image": torch.from_numpy(rgb[None]).permute(0, 3, 1, 2),  # (1, 3, 88, 200) channels-last view
-                  "speed": torch.tensor([[np.float32(obs["speed"][0]) / self.speed_factor]], dtype=torch.float32),
-                  "command": torch.tensor([command], dtype=torch.long)}
+        speed = np.asarray(obs["speed"], dtype=np.float32).reshape(-1, 1) / self.speed_factor
+        loader = {"image": torch.from_numpy(rgb).permute(0, 3, 1, 2),  # (B, 3, 88, 200) channels-last view
+                  "speed": torch.from_numpy(speed), "command": torch.from_numpy(command)}
         if self.input in ATTENTION_INPUTS:
-            self.last_attention = self.attention.step(obs["rgb_hires"], command)
-            loader["attention"] = torch.from_numpy(self.last_attention[None])
+            maps = self.attention.step_batch(list(obs["rgb_hires"]), command.tolist(), slots)
+            self.last_attention.update(zip(slots, maps, strict=True))
+            loader["attention"] = torch.from_numpy(maps)
         return to_model_batch(loader, self.input, self.lam, self.mean_map)
 
     def act(self, obs: dict, info: dict) -> np.ndarray:
-        """(3,) float32 steer, throttle, brake of the command's head, clipped to the action space."""
-        batch = self.batch(obs)
+        """(3,) float32 steer, throttle, brake of the command's head, clipped to the action space (slot 0)."""
+        return self.act_batch({k: np.asarray(v)[None] for k, v in obs.items()}, [info], [0])[0]
+
+    def act_batch(self, obs: dict[str, np.ndarray], infos: Sequence[dict], slots: Sequence[int]) -> np.ndarray:
+        """(B, 3) float32 controls of B observations of the episodes in `slots` (see `batch_rows`), one net call."""
+        batch = self.batch_rows(obs, slots)
         with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.autocast):
             out = self.model(batch)
-        return np.clip(out[0, :3].float().numpy(), LOW, HIGH).astype(np.float32)
+        return np.clip(out[:, :3].float().numpy(), LOW, HIGH).astype(np.float32)

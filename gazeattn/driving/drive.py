@@ -7,6 +7,10 @@ seed, the camera (sizes, fov, fps) and its mount are the synth config's, so the 
 learnt from. Results go to `<out>/episodes.jsonl`, one line per episode, appended as each ends (one write per
 line); a killed run continues with the episodes missing and ends with the same file, sorted (agent order, then
 the suite's plan order) and rewritten atomically. All input is checked before anything is written.
+
+`batch` episodes of an agent are driven side by side (`runner.run_batched`: a DriveVectorEnv of that many slots,
+the agent and its gaze model run once per step on the slots' frames); each line is the one the episode gives
+driven alone (`batch: 1`), so neither `batch` nor `workers` changes the file.
 """
 
 from __future__ import annotations
@@ -18,13 +22,15 @@ import multiprocessing
 import os
 import time
 from collections import OrderedDict
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 
 from gazeattn.driving.agents import Agent, BlindAgent, ExpertAgent
-from gazeattn.driving.runner import make_env, run_episode
+from gazeattn.driving.runner import make_env, make_vector_env, run_batched, run_episode
 from gazeattn.driving.suite import Condition, EpisodeSpec, Suite, corl2017_conditions
 from gazeattn.driving.video import EpisodeVideo
 from gazeattn.errors import DataError, GazeattnError
@@ -40,6 +46,9 @@ VIDEOS = "videos"
 BUILTIN = ("expert", "blind")
 CAMERA_FIELDS = ("fps", "width", "height", "hires_width", "hires_height", "fov")
 ENV_CACHE = 6  # environments kept per process (a cell's weathers fit)
+BATCH = 8  # episodes side by side: 1.7x the episodes per CPU-second of one at a time, 4: 1.4x, 16 no more than 8
+# (benchmarks/bench_drive.py, docs/driving.md); the demo drives 8 episodes per agent
+CHUNK_ROUNDS = 4  # a worker's unit: this many batches of one agent's episodes (results come back per unit)
 
 
 @dataclass
@@ -166,15 +175,34 @@ def _append(path: Path, line: dict) -> None:
 _STATE: dict = {}  # this process's agents, world and environments (each worker builds its own)
 
 
+def _set_threads(torch_threads: int, cv_threads: int) -> tuple[int, int]:
+    """Set torch's and OpenCV's thread counts; the counts before."""
+    import cv2
+    import torch
+
+    before = torch.get_num_threads(), cv2.getNumThreads()
+    torch.set_num_threads(torch_threads)
+    cv2.setNumThreads(cv_threads)
+    return before
+
+
+@contextmanager
+def _one_thread() -> Iterator[None]:
+    """torch and OpenCV on one thread, as in each worker (restored after): the nets in the loop are small, and
+    their threads' waits cost much on a loaded machine (a hard agent's step with 2 threads took 28x its 1-thread
+    time here while another job kept both cores busy)."""
+    before = _set_threads(1, 1)
+    try:
+        yield
+    finally:
+        _set_threads(*before)
+
+
 def _worker(parent: int, keys: list[str], gaze: str | None, gaze_cache: str | None, corl2017: str | None,
             world: World) -> None:
     """A worker process: dies with the drive, one thread, its own agents (built as the parent checked them)."""
     die_with_parent(parent)  # no worker drives on after a kill
-    import cv2
-    import torch
-
-    torch.set_num_threads(1)
-    cv2.setNumThreads(1)
+    _set_threads(1, 1)
     _STATE.clear()
     _STATE.update(agents=build_agents(keys, gaze, gaze_cache, corl2017), world=world)
 
@@ -192,15 +220,48 @@ def _env(spec: EpisodeSpec) -> DriveEnv:
     return envs[key]
 
 
+def _line(key: str, agent: Agent, result: dict) -> dict:
+    return {"agent": agent.name, "agent_seed": getattr(agent, "seed", None), "run": key, **result}
+
+
 def _drive(key: str, spec: EpisodeSpec, video: str | None) -> dict:
-    """One episode of agent `key`: its line; with `video`, the episode's MP4 written there."""
+    """One episode of agent `key`, alone: its line; with `video`, the episode's MP4 written there."""
     agent = _STATE["agents"][key]
     env = _env(spec)
     recorder = EpisodeVideo(agent, env.cam.fps) if video else None
     result = run_episode(env, spec, agent, recorder, _STATE["world"].max_steps)
     if recorder is not None:
         recorder.write(video)
-    return {"agent": agent.name, "agent_seed": getattr(agent, "seed", None), "run": key, **result}
+    return _line(key, agent, result)
+
+
+def _drive_batched(key: str, units: list[tuple[EpisodeSpec, str | None]], batch: int) -> Iterator[dict]:
+    """Episodes of agent `key`, `batch` side by side: their lines as each ends (the videos written as they end)."""
+    agent, w = _STATE["agents"][key], _STATE["world"]
+    n = min(batch, len(units))
+    venvs: dict = _STATE.setdefault("venvs", {})
+    if n not in venvs:
+        venvs[n] = make_vector_env(n, units[0][0], w.seed, w.camera, w.end_on_collision, w.mount)
+    venv = venvs[n]
+    recorders: dict[int, EpisodeVideo] = {}
+
+    def observe(k: int, slot: int) -> EpisodeVideo | None:
+        if units[k][1] is None:
+            return None
+        recorders[k] = EpisodeVideo(agent, venv.envs[slot].cam.fps, slot)
+        return recorders[k]
+
+    for k, result in run_batched(venv, [spec for spec, _ in units], agent, observe, w.max_steps):
+        if k in recorders:
+            recorders.pop(k).write(units[k][1])
+        yield _line(key, agent, result)
+
+
+def _drive_unit(key: str, units: list[tuple[EpisodeSpec, str | None]], batch: int) -> list[dict]:
+    """A worker's unit: episodes of agent `key`, alone (batch 1) or `batch` side by side; their lines."""
+    if batch == 1:
+        return [_drive(key, spec, video) for spec, video in units]
+    return list(_drive_batched(key, units, batch))
 
 
 def _video_name(agent: Agent) -> str:
@@ -222,6 +283,7 @@ def drive(
     end_on_collision: bool = False,
     max_steps: int | None = None,
     workers: int = 1,
+    batch: int = BATCH,
     videos: bool = False,
 ) -> dict:
     """Drive each agent through the suite; one JSON line per episode in `<out>/episodes.jsonl` (docs/driving.md).
@@ -242,6 +304,8 @@ def drive(
         max_steps: end every episode after this many steps, unfinished (a smoke run of large models, e.g. the
             paper pipeline's test on a CPU; not for results).
         workers: episodes driven in parallel processes (results do not depend on it).
+        batch: episodes of an agent driven side by side in each process, its nets run once per step on their
+            frames (results do not depend on it; 1: one at a time).
         videos: write an MP4 of each agent's first episode to `<out>/videos/`.
     """
     world = read_synth(synth)
@@ -256,6 +320,8 @@ def drive(
     plan = suite.plan()  # checks the suite: nothing is written for a bad one
     if workers < 1:
         raise GazeattnError(f"workers: must be >= 1, got {workers}")
+    if batch < 1:
+        raise GazeattnError(f"batch: must be >= 1, got {batch}")
     keys = expand_agents(agents)
     built = build_agents(keys, gaze, gaze_cache, corl2017)
     _STATE.clear()
@@ -286,17 +352,25 @@ def drive(
             done.add(_key(line))
             driven += 1
 
+    by_agent = {key: [(spec, video) for k, spec, video in todo if k == key] for key in keys}
     n = min(workers, available_cores(), max(len(todo), 1))
     if n == 1:
-        for key, spec, video in todo:
-            finish(_drive(key, spec, video))
+        with _one_thread():
+            for key, units in by_agent.items():
+                if units:
+                    for line in (_drive(key, *u) for u in units) if batch == 1 else _drive_batched(key, units, batch):
+                        finish(line)
     else:
+        chunk = batch * CHUNK_ROUNDS if batch > 1 else 1
+        work = [(key, units[j:j + chunk], batch) for key, units in by_agent.items()
+                for j in range(0, len(units), chunk)]
         # spawned, not forked: a fork of a process whose torch / OpenCV thread pools have run can deadlock
         ctx = multiprocessing.get_context("spawn")
         with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker,
                                     initargs=(os.getpid(), keys, gaze, gaze_cache, corl2017, world)) as pool:
-            for fut in cf.as_completed([pool.submit(_drive, *unit) for unit in todo]):
-                finish(fut.result())
+            for fut in cf.as_completed([pool.submit(_drive_unit, *unit) for unit in work]):
+                for line in fut.result():
+                    finish(line)
 
     order = {(key, spec.key): (a, k) for a, key in enumerate(keys) for k, spec in enumerate(plan)}
     lines = read_episodes(path)
@@ -307,5 +381,5 @@ def drive(
     summary = {"out": str(path), "agents": len(keys), "episodes": len(lines), "driven": driven,
                "seconds": round(seconds, 2)}
     print(f"drive: {driven} episodes driven in {seconds:.1f} s ({len(lines)} in {path}, {len(keys)} agents x "
-          f"{len(plan)} episodes)")
+          f"{len(plan)} episodes; {batch} side by side in {n} process{'es' if n > 1 else ''})")
     return summary

@@ -50,13 +50,14 @@ def draw_frame(rgb: np.ndarray, attention: np.ndarray | None, command: int, spee
 class EpisodeVideo:
     """Collects an episode's frames (`__call__` is `run_episode`'s observer) and writes them as one MP4."""
 
-    def __init__(self, agent, fps: float = 10.0) -> None:
-        """agent: the agent driving (its `last_attention`, where it has one, is drawn)."""
-        self.agent, self.fps = agent, float(fps)
+    def __init__(self, agent, fps: float = 10.0, slot: int = 0) -> None:
+        """agent: the agent driving (the map of `slot` in its `last_attention`, where it has one, is drawn); slot:
+        the episode's slot in batched driving."""
+        self.agent, self.fps, self.slot = agent, float(fps), slot
         self.frames: list[np.ndarray] = []
 
     def __call__(self, obs: dict, info: dict, action: np.ndarray) -> None:
-        attention = getattr(self.agent, "last_attention", None)
+        attention = getattr(self.agent, "last_attention", {}).get(self.slot)
         self.frames.append(draw_frame(obs["rgb"], attention, int(obs["command"]), float(obs["speed"][0]), action))
 
     def write(self, path: str | Path) -> Path:

@@ -2,7 +2,8 @@
 
 Python API: `generate(SynthConfig(...))` writes data like `gazeattn synth`; `record_episode` and `cil_stream`
 yield rendered frames without writing anything. Importing this package registers the gymnasium environment
-`gazeattn/Drive-v0` (gazeattn.synthetic.env.DriveEnv): `gymnasium.make("gazeattn/Drive-v0", town=..., ...)`.
+`gazeattn/Drive-v0` (gazeattn.synthetic.env.DriveEnv): `gymnasium.make("gazeattn/Drive-v0", town=..., ...)`, and
+its vector form (gazeattn.synthetic.vector_env.DriveVectorEnv): `gymnasium.make_vec("gazeattn/Drive-v0", num_envs=N)`.
 """
 
 import gymnasium
@@ -20,7 +21,8 @@ from gazeattn.synthetic.config import (
 from gazeattn.synthetic.episodes import cil_stream, record_episode
 
 if "gazeattn/Drive-v0" not in gymnasium.registry:
-    gymnasium.register("gazeattn/Drive-v0", entry_point="gazeattn.synthetic.env:DriveEnv")
+    gymnasium.register("gazeattn/Drive-v0", entry_point="gazeattn.synthetic.env:DriveEnv",
+                       vector_entry_point="gazeattn.synthetic.vector_env:DriveVectorEnv")
 
 __all__ = [
     "generate", "synth", "SynthConfig", "RecordingSpec", "RecordingSet", "CilSpec", "CilSet", "Mount",

@@ -9,6 +9,7 @@ from torch import Tensor, nn
 
 from gazeattn.checkpoints import load_model_weights
 from gazeattn.data.sidecars import MAP_SHAPE
+from gazeattn.models.batch_invariant import batch_invariant
 
 
 def max_scaled(maps: Tensor) -> Tensor:
@@ -20,7 +21,8 @@ def max_scaled(maps: Tensor) -> Tensor:
 class AttentionPredictor(LightningModule):
     """Predict-only wrapper: `model` (e.g. IntentionBranched) with the weights of a SaliencyTask `checkpoint`.
 
-    predict_step returns {"attention": (B, 88, 200) float in [0, 1] (max-scaled), "sidecar", "row"}.
+    predict_step returns {"attention": (B, 88, 200) float in [0, 1] (max-scaled), "sidecar", "row"}. Each map is
+    the same whatever batch it is computed in (`gazeattn.models.batch_invariant`): offline, and online in the loop.
     """
 
     model_kind = "gaze"  # gazeattn.precision: fp32, as the gaze model was trained
@@ -29,7 +31,7 @@ class AttentionPredictor(LightningModule):
         """checkpoint: a SaliencyTask checkpoint of `model`'s class, or its run folder (loaded with weights_only=True)."""
         super().__init__()
         self.save_hyperparameters(ignore=["model"])
-        self.model = model
+        self.model = batch_invariant(model)
 
     def setup(self, stage: str) -> None:
         """Load the checkpoint (here, not in __init__, so a bad one is a one-line error of the CLI)."""
