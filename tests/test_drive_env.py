@@ -87,8 +87,25 @@ def test_agent_controls_are_held_for_the_whole_step():
     assert world.ego.v == pytest.approx(v1 + (4.0 - 0.04 * v1 - 0.1) * 0.05)
 
 
+def test_without_images_the_world_is_the_same_and_the_frames_black():
+    """images=False (an agent that does not look): the same steps, infos and speeds; black frames."""
+    runs = []
+    for images in (True, False):
+        env = make(task="navigation_dynamic", images=images)
+        obs, info = env.reset(seed=3, options={"pair": 1})
+        steps = [(obs["speed"].tolist(), obs["command"], info["expert"])]
+        for _ in range(40):
+            obs, reward, term, trunc, info = env.step(np.asarray(info["expert"], np.float32))
+            steps.append((obs["speed"].tolist(), obs["command"], info["expert"], reward, info["infractions"]))
+        runs.append((steps, obs))
+    (seen, lit), (blind, dark) = runs
+    assert seen == blind and lit["rgb"].max() > 0
+    assert dark["rgb"].shape == lit["rgb"].shape and dark["rgb"].max() == dark["rgb_hires"].max() == 0
+    check_env(make(images=False).unwrapped, skip_render_check=True)
+
+
 def test_the_expert_reaches_the_goal_and_the_episode_ends_with_success():
-    env = make()
+    env = make(images=False)  # the expert does not look
     obs, info = env.reset(seed=1, options={"pair": 0})
     timeout, steps = info["timeout"], 0
     while True:

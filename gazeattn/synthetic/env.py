@@ -39,7 +39,10 @@ class DriveEnv(gym.Env):
 
     vehicles, pedestrians: other road users (None: CoRL2017's for the task and town). camera: the CIL spec
     whose rgb / rgb_hires sizes, fov and fps the camera has. town_seed: the town layout's seed (the synth
-    config's `seed`: 0 for the data the agents learn from). end_on_collision: NoCrash's rule.
+    config's `seed`: 0 for the data the agents learn from). end_on_collision: NoCrash's rule. images: False for
+    an agent that does not look (the expert, the image-blind agent): the camera renders nothing (rendering is
+    ~95% of an expert's episode) and the observation's frames are black, new arrays each step as gymnasium
+    asks; the world is the same.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -47,7 +50,7 @@ class DriveEnv(gym.Env):
     def __init__(self, town: str = "Town01", weather: str = "ClearNoon", task: str = "navigation",
                  town_seed: int = 0, pairs: int = 25, vehicles: int | None = None, pedestrians: int | None = None,
                  camera: CilSpec | None = None, mount: Mount | None = None, end_on_collision: bool = False,
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, images: bool = True):
         check_names(town, weather, task)
         if pairs < 1:
             raise GazeattnError(f"pairs: must be >= 1, got {pairs}")
@@ -63,6 +66,7 @@ class DriveEnv(gym.Env):
         self.dt = 1.0 / self.cam.fps
         self.end_on_collision = end_on_collision
         self.render_mode = render_mode
+        self.images = images
         self.metadata = {**self.metadata, "render_fps": self.cam.fps}
         self.tw = cached_town(town, town_seed)
         self.camera = CilCamera(self.tw, self.cam, mount or Mount(), get_weather(weather))
@@ -135,7 +139,10 @@ class DriveEnv(gym.Env):
         return None
 
     def _observe(self, frame: Frame) -> dict[str, Any]:
-        rgb, rgb_hires = self.camera.render(self.world, frame, self.rain)
+        if self.images:
+            rgb, rgb_hires = self.camera.render(self.world, frame, self.rain)
+        else:
+            rgb, rgb_hires = (np.zeros(self.observation_space[k].shape, np.uint8) for k in ("rgb", "rgb_hires"))
         self._obs = {"rgb": rgb, "rgb_hires": rgb_hires,
                      "speed": np.array([min(frame.speed, MAX_SPEED)], dtype=np.float32), "command": int(frame.command)}
         return self._obs
