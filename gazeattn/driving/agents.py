@@ -24,7 +24,8 @@ __all__ = ["Agent", "ExpertAgent", "BlindAgent"]
 
 class Agent(Protocol):
     """What the runner drives with: a name, `reset` at each episode's start and `act` (one episode) or `act_batch`
-    (obs {key: (B, ...)}, one info per row, the rows' slots) at every step."""
+    (obs {key: (B, ...)}, one info per row, the rows' slots) at every step; `looks = False` on an agent that
+    ignores the frames (the camera then renders nothing for it: gazeattn.driving.runner.looks)."""
 
     name: str
 
@@ -39,6 +40,7 @@ class ExpertAgent:
     """The expert's own controls for the current state (info['expert'])."""
 
     name = "expert"
+    looks = False  # its controls come from the world's state: the camera need not render for it
 
     def reset(self, slot: int = 0) -> None:
         """Nothing to reset."""
@@ -59,6 +61,7 @@ class BlindAgent:
     """
 
     name = "blind"
+    looks = False  # the same controls whatever the frame: the camera need not render for it
 
     def __init__(self, means: dict[str, tuple[float, float, float]]):
         for name, ctl in means.items():

@@ -30,7 +30,7 @@ from pathlib import Path
 import yaml
 
 from gazeattn.driving.agents import Agent, BlindAgent, ExpertAgent
-from gazeattn.driving.runner import make_env, make_vector_env, run_batched, run_episode
+from gazeattn.driving.runner import looks, make_env, make_vector_env, run_batched, run_episode
 from gazeattn.driving.suite import Condition, EpisodeSpec, Suite, corl2017_conditions
 from gazeattn.driving.video import EpisodeVideo
 from gazeattn.errors import DataError, GazeattnError
@@ -207,14 +207,14 @@ def _worker(parent: int, keys: list[str], gaze: str | None, gaze_cache: str | No
     _STATE.update(agents=build_agents(keys, gaze, gaze_cache, corl2017), world=world)
 
 
-def _env(spec: EpisodeSpec) -> DriveEnv:
+def _env(spec: EpisodeSpec, images: bool = True) -> DriveEnv:
     envs: OrderedDict = _STATE.setdefault("envs", OrderedDict())
-    key = (spec.town, spec.weather, spec.task, spec.vehicles, spec.pedestrians)
+    key = (spec.town, spec.weather, spec.task, spec.vehicles, spec.pedestrians, images)
     if key in envs:
         envs.move_to_end(key)
     else:
         w: World = _STATE["world"]
-        envs[key] = make_env(spec, w.seed, w.camera, w.end_on_collision, w.mount)
+        envs[key] = make_env(spec, w.seed, w.camera, w.end_on_collision, w.mount, images)
         while len(envs) > ENV_CACHE:
             envs.popitem(last=False)
     return envs[key]
@@ -227,7 +227,7 @@ def _line(key: str, agent: Agent, result: dict) -> dict:
 def _drive(key: str, spec: EpisodeSpec, video: str | None) -> dict:
     """One episode of agent `key`, alone: its line; with `video`, the episode's MP4 written there."""
     agent = _STATE["agents"][key]
-    env = _env(spec)
+    env = _env(spec, images=looks(agent) or video is not None)  # an agent that does not look renders for its video
     recorder = EpisodeVideo(agent, env.cam.fps) if video else None
     result = run_episode(env, spec, agent, recorder, _STATE["world"].max_steps)
     if recorder is not None:
@@ -239,10 +239,11 @@ def _drive_batched(key: str, units: list[tuple[EpisodeSpec, str | None]], batch:
     """Episodes of agent `key`, `batch` side by side: their lines as each ends (the videos written as they end)."""
     agent, w = _STATE["agents"][key], _STATE["world"]
     n = min(batch, len(units))
+    images = looks(agent) or any(video is not None for _, video in units)  # one that does not look: for its video
     venvs: dict = _STATE.setdefault("venvs", {})
-    if n not in venvs:
-        venvs[n] = make_vector_env(n, units[0][0], w.seed, w.camera, w.end_on_collision, w.mount)
-    venv = venvs[n]
+    if (n, images) not in venvs:
+        venvs[n, images] = make_vector_env(n, units[0][0], w.seed, w.camera, w.end_on_collision, w.mount, images)
+    venv = venvs[n, images]
     recorders: dict[int, EpisodeVideo] = {}
 
     def observe(k: int, slot: int) -> EpisodeVideo | None:

@@ -16,7 +16,7 @@ from gazeattn.synthetic.env import DriveEnv
 from gazeattn.synthetic.goals import curves
 from gazeattn.synthetic.vector_env import ENV_OPTIONS, DriveVectorEnv
 
-__all__ = ["make_env", "make_vector_env", "run_episode", "run_batched", "run_episodes", "run_suite", "slot_info"]
+__all__ = ["looks", "make_env", "make_vector_env", "run_episode", "run_batched", "run_episodes", "run_suite", "slot_info"]
 
 Observer = Callable[[dict, dict, np.ndarray], None]
 
@@ -26,18 +26,25 @@ def _env_options(spec: EpisodeSpec) -> dict[str, Any]:
             "pedestrians": spec.pedestrians}
 
 
+def looks(agent: Agent) -> bool:
+    """Whether an agent uses the camera's frames (the expert and the image-blind agent do not: `looks = False`)."""
+    return getattr(agent, "looks", True)
+
+
 def make_env(spec: EpisodeSpec, town_seed: int = 0, camera: CilSpec | None = None,
-             end_on_collision: bool = False, mount: Mount | None = None) -> DriveEnv:
-    """The environment an episode is driven in (its town, weather, task and population; the camera and its mount)."""
+             end_on_collision: bool = False, mount: Mount | None = None, images: bool = True) -> DriveEnv:
+    """The environment an episode is driven in (its town, weather, task and population; the camera and its mount;
+    images=False: nothing rendered, for an agent that does not look)."""
     return DriveEnv(**_env_options(spec), town_seed=town_seed, camera=camera, mount=mount,
-                    end_on_collision=end_on_collision)
+                    end_on_collision=end_on_collision, images=images)
 
 
 def make_vector_env(num_envs: int, spec: EpisodeSpec, town_seed: int = 0, camera: CilSpec | None = None,
-                    end_on_collision: bool = False, mount: Mount | None = None) -> DriveVectorEnv:
+                    end_on_collision: bool = False, mount: Mount | None = None,
+                    images: bool = True) -> DriveVectorEnv:
     """`num_envs` slots of `make_env`'s environments, made first for `spec`'s town, weather, task and population."""
     return DriveVectorEnv(num_envs, **_env_options(spec), town_seed=town_seed, camera=camera, mount=mount,
-                          end_on_collision=end_on_collision)
+                          end_on_collision=end_on_collision, images=images)
 
 
 def _result(name: str, spec: EpisodeSpec, first: dict, last: dict, env: DriveEnv) -> dict:
@@ -161,7 +168,7 @@ def run_episodes(specs: Iterable[EpisodeSpec], agent: Agent, town_seed: int = 0,
     for spec in specs:
         key = (spec.town, spec.weather, spec.task, spec.vehicles, spec.pedestrians)
         if key not in envs:
-            envs[key] = make_env(spec, town_seed, camera, end_on_collision)
+            envs[key] = make_env(spec, town_seed, camera, end_on_collision, images=looks(agent))
         yield run_episode(envs[key], spec, agent)
 
 
