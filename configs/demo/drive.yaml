@@ -15,4 +15,5 @@ conditions: [training, new_weather, new_town, new_town_weather]
 episodes: 1
 out: lightning_logs/demo/drive
 workers: 2
+batch: 8     # episodes of an agent side by side, its nets run once per step on all of them (identical lines)
 videos: true

@@ -11,4 +11,5 @@ conditions: [training, new_weather, new_town, new_town_weather]
 episodes: 25
 out: lightning_logs/paper/drive
 workers: 4   # capped at the cores this machine has
+batch: 8     # episodes of an agent side by side, its nets run once per step on all of them (identical lines)
 videos: true
