@@ -26,7 +26,13 @@ $(BIN)/gazeattn: pyproject.toml
 
 install: $(BIN)/gazeattn
 
-test: $(BIN)/gazeattn
+# the tests also drive the CARLA agent with the real client wheel where it installs (Linux x86_64, Python
+# 3.10-3.12: `pip install -e .[carla]`); elsewhere those tests skip and say why
+$(VENV)/.carla-extra: pyproject.toml | $(BIN)/gazeattn
+	$(BIN)/pip install -q -e .[dev,carla] || echo "make test: the carla wheel does not install here; its tests skip"
+	touch $@
+
+test: $(BIN)/gazeattn $(VENV)/.carla-extra
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadgroup
 
 demo: $(BIN)/gazeattn
