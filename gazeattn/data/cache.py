@@ -14,6 +14,7 @@ import cv2
 import h5py
 import numpy as np
 
+from gazeattn.data.json_file import read_json
 from gazeattn.errors import DataError
 from gazeattn.flow import dequantise_flow
 
@@ -66,12 +67,7 @@ def create_episode(
 def read_index(cache: str | os.PathLike) -> dict:
     """The cache's index.json (episodes with town, frames, counts, split; sizes and flow scale)."""
     path = Path(cache) / INDEX
-    try:
-        index = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise DataError(path, "missing file (run `gazeattn prepare` first, and on every shard)") from None
-    except (OSError, ValueError) as err:
-        raise DataError(path, f"unreadable JSON ({err})") from None
+    index = read_json(path, "missing file (run `gazeattn prepare` first, and on every shard)")
     if index.get("version") != VERSION:
         raise DataError(path, f"cache version {index.get('version')!r}, expected {VERSION}; prepare it again")
     return index

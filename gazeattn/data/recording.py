@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import json
 import math
 from collections.abc import Iterator
 from pathlib import Path
@@ -12,6 +11,7 @@ import cv2
 import numpy as np
 
 from gazeattn.data.episodes import Episode, Gaze
+from gazeattn.data.json_file import read_json
 from gazeattn.errors import DataError
 from gazeattn.geometry import carla_transform, intrinsics
 from gazeattn.vocab import COMMAND_INDEX, LABELS
@@ -39,12 +39,7 @@ def read_rgb(path: Path, width: int | None = None, height: int | None = None) ->
 
 
 def _read_meta(path: Path) -> dict:
-    try:
-        meta = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise DataError(path, "missing file") from None
-    except (OSError, ValueError) as err:
-        raise DataError(path, f"unreadable JSON ({err})") from None
+    meta = read_json(path)
     if not isinstance(meta, dict):
         raise DataError(path, "expected a JSON object")
     for key in META_FIELDS:

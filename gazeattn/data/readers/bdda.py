@@ -11,7 +11,6 @@ fixation points (NSS, IG, AUC-Judd not available), no route commands (`none`) an
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Iterator
 from pathlib import Path
@@ -20,6 +19,7 @@ import cv2
 import numpy as np
 
 from gazeattn.data.episodes import Episode
+from gazeattn.data.json_file import read_json
 from gazeattn.data.readers.media import Video, video_frames, video_info
 from gazeattn.errors import DataError, GazeattnError
 from gazeattn.vocab import COMMAND_INDEX
@@ -32,12 +32,7 @@ MAP_SUFFIX = "_pure_hm.mp4"
 
 def _read_exclude(path: Path) -> dict[str, set[str]]:
     """SCOUT's exclude_videos.json ({"training": [ids], "validation": [...], "test": [...]}) or a list of ids."""
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise DataError(path, "missing file (exclude)") from None
-    except (OSError, ValueError) as err:
-        raise DataError(path, f"unreadable JSON ({err})") from None
+    data = read_json(path, "missing file (exclude)")
     if isinstance(data, list):
         data = {folder: data for folder in SPLIT_FOLDERS}
     if not isinstance(data, dict):

@@ -14,7 +14,6 @@ No commands (`none`), no speed, 30 fps.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -24,6 +23,7 @@ import scipy.io
 import scipy.io.matlab
 
 from gazeattn.data.episodes import Episode
+from gazeattn.data.json_file import read_json
 from gazeattn.data.readers.media import numbered_files, read_grey, video_frames, video_info
 from gazeattn.data.recording import read_rgb
 from gazeattn.errors import DataError
@@ -148,10 +148,7 @@ def _official_split(folder: Path) -> dict[tuple, str]:
         path = folder / fname
         if not path.is_file():
             continue
-        try:
-            entries = json.loads(path.read_text())
-        except (OSError, ValueError) as err:
-            raise DataError(path, f"unreadable JSON ({err})") from None
+        entries = read_json(path)  # is_file above: a missing one is skipped
         for i, entry in enumerate(entries if isinstance(entries, list) else [None]):
             ok = isinstance(entry, list) and len(entry) == 2 and isinstance(entry[0], list) and len(entry[0]) == 2
             if not ok:
