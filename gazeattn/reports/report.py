@@ -399,10 +399,15 @@ def report(
         "Figure 5: ground-truth (top) and predicted (bottom) attention on test frames", "",
         "![Figure 5](fig5_predictions.png)", "",
     ]
+    return write_report(out, text, notes, "report")
+
+
+def write_report(out: Path, text: list[str], notes: str, label: str) -> Path:
+    """`<out>/report.md` from its lines, the free-text notes last, written atomically; its path (printed)."""
     if notes:
-        text += ["## Notes", "", notes, ""]
-    path = out / "report.md"
+        text = [*text, "## Notes", "", notes, ""]
+    path = Path(out) / "report.md"
     with atomic_path(path) as tmp:
         tmp.write_text("\n".join(text))
-    print(f"report: {path}")
+    print(f"{label}: {path}")
     return path

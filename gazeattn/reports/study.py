@@ -35,6 +35,7 @@ from gazeattn.reports.report import (
     gaze_claims,
     machine_section,
     verdict_markdown,
+    write_report,
 )
 from gazeattn.reports.table2 import (
     CONTROL,
@@ -344,11 +345,5 @@ def study_report(
         *(drive_section(logs / drive_run, out, largest.summary, which) if drive_run else []),
         "## Table I: gaze prediction", "", table1_md, "",
     ]
-    if notes:
-        text += ["## Notes", "", notes, ""]
-    path = out / "report.md"
-    with atomic_path(path) as tmp:
-        tmp.write_text("\n".join(text))
-    print(f"study report: {path}")
-    return path
+    return write_report(out, text, notes, "study report")
 
