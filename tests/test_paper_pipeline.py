@@ -1,10 +1,11 @@
 """The paper-size pipeline runs as written: the README's scaling-up commands one by one, then
-`configs/paper/pipeline.yaml` end to end in the same folder, on a few synthetic frames at the paper's image and
-clip sizes (16-frame clips, 448/112 full and coarse, 200x88 agents). Only steps, frames, batches and network
-widths (1/8: the paper's widths cost 470 CPU seconds here, 8x the rest of the test) are overridden, never a
-path: each stage must find what the one before it wrote, and the pipeline must find (and finish, not redo) what
-the README's commands wrote: the same runs, sidecars and episodes in the same places. Every model trains one
-step. The paper's widths are run by tests/test_gaze_models.py and tests/test_cil_models.py (one clip, one frame)."""
+`configs/paper/pipeline.yaml` end to end in the same folder, on a few synthetic frames at the paper's image
+and clip sizes (16-frame clips, 448/112 full and coarse, 200x88 agents). Only steps, frames, batches and
+network widths (1/8: at the paper's widths this test took ~470 of its ~530 CPU seconds on a 2-core AMD EPYC)
+are overridden, never a path: each stage must find what the one before it wrote, and the pipeline must find
+(and finish, not redo) what the README's commands wrote: the same runs, sidecars and episodes in the same
+places. Every model trains one step. The paper's widths are run by tests/test_gaze_models.py and
+tests/test_cil_models.py (one clip, one frame)."""
 
 from __future__ import annotations
 
