@@ -70,6 +70,11 @@ def lightning_main(args: list[str] | None = None, run: bool = True):
             every = LightningCLI.subcommands()
             return {only: every[only]} if only else every
 
+        def _parse_ckpt_path(self) -> None:
+            """Nothing: Lightning would read the checkpoint's hyperparameters and parse them over the config, but
+            every `--ckpt_path` run here (the pipeline's test of a fit, a resumed fit) is given the same configs
+            and arguments as the fit that wrote the checkpoint (a checkpoint load and a config parse a run)."""
+
         def add_arguments_to_parser(self, parser) -> None:  # called for each subcommand's parser
             _count_first(parser)
 
@@ -100,6 +105,9 @@ def lightning_main(args: list[str] | None = None, run: bool = True):
         subclass_mode_model=True,
         subclass_mode_data=True,
         save_config_kwargs={"overwrite": True},
+        # runs are rebuilt from their config.yaml (gazeattn.driving.loading), never by load_from_checkpoint:
+        # without this Lightning dumps the whole config into each model's hparams (a config dump a run)
+        load_from_checkpoint_support=False,
         args=args,
         run=run,
     )

@@ -17,6 +17,9 @@ from gazeattn.driving.drive import EPISODES, drive, read_episodes
 from gazeattn.driving.runner import run_episodes
 from gazeattn.driving.suite import Condition, Suite
 
+# one worker: the module-scoped set-up is built once (under xdist, once per worker that runs one of these)
+pytestmark = pytest.mark.xdist_group("drive_command")
+
 
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):

@@ -34,15 +34,18 @@ STEPS = ["--trainer.max_steps", "1", "--trainer.val_check_interval", "1", "--tra
          "--trainer.num_sanity_val_steps", "0", "--trainer.limit_test_batches", "1",
          "--trainer.enable_progress_bar", "false"]  # fmt: skip
 NARROW = ["--model.init_args.model.init_args.width", "0.125"]  # every network at 1/8 of the paper's widths
+# no loader worker processes: starting them was ~45% of a one-step fit and test here (agents stage 24 -> 14 s);
+# the workers are tested by tests/test_workers.py and the kill-anywhere test
+INLINE = ["--data.init_args.num_workers", "0"]
 # batches of 2: torch computes a narrow 3D convolution of one clip in its slow_conv3d, 5-10x slower than oneDNN
-GAZE = [*STEPS, "--data.init_args.batch_size", "2", *NARROW]
-AGENTS = [*STEPS, "--data.init_args.batch_size", "2", *NARROW]
-PREDICT = ["--data.init_args.batch_size", "4", "--trainer.enable_progress_bar", "false", *NARROW]
+GAZE = [*STEPS, "--data.init_args.batch_size", "2", *INLINE, *NARROW]
+AGENTS = [*STEPS, "--data.init_args.batch_size", "2", *INLINE, *NARROW]
+PREDICT = ["--data.init_args.batch_size", "4", "--trainer.enable_progress_bar", "false", *INLINE, *NARROW]
 REPORT = ["--mask_frame", "3"]  # the frame of Figure 4: the tiny SeqVal has 6
 # one short episode per agent, cut after 1 step (the paper-size gaze model online is seconds a step on a CPU)
 DRIVE = ["--tasks", "[straight]", "--conditions", "[training]", "--episodes", "1", "--max_steps", "1"]
 OVERRIDES = {"synth": SYNTH, "gaze_branches": GAZE, "gaze_fusion": GAZE, "gaze_intention": GAZE,
-             "gaze_baselines": GAZE[:-2], "attention": PREDICT, "agents": AGENTS, "drive": DRIVE, "report": REPORT,
+             "gaze_baselines": GAZE[:-len(NARROW)], "attention": PREDICT, "agents": AGENTS, "drive": DRIVE, "report": REPORT,
              # the mean map has no width: its stage's other runs get theirs by their labels
              **{f"gaze_baselines model={m}": NARROW for m in ("mlnet", "rmdn", "deepgaze")}}
 pytestmark = pytest.mark.xdist_group("paper_pipeline")  # one worker: the pipeline continues the README's folder

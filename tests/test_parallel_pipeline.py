@@ -36,6 +36,8 @@ def test_two_jobs_and_the_slurm_launcher_give_the_tables_of_one(tmp_path, monkey
             (markers := Path("lightning_logs/tiny/pipeline")).mkdir(parents=True)
             for stage in ("synth", "prepare"):
                 shutil.copy(tmp_path / "jobs1" / markers / f"{stage}.done", markers)
+        if name == "submitit":  # and its gaze runs: every cluster job is a process importing torch and Lightning
+            shutil.copytree(tmp_path / "jobs1" / "lightning_logs/tiny/gaze", "lightning_logs/tiny/gaze")
         assert main(["demo", "--config", str(TINY), *flags]) == 0
         tables[name] = {f: Path("reports/tiny", f).read_bytes() for f in ("table1.md", "table1.csv", "table2.md", "table2.csv")}
     assert tables["jobs1"] == tables["jobs2"] == tables["submitit"]  # byte for byte, however the runs ran
@@ -43,6 +45,7 @@ def test_two_jobs_and_the_slurm_launcher_give_the_tables_of_one(tmp_path, monkey
     out = capsys.readouterr().out
     assert "agents seed=2: running on cores" in out and "runs finished" in out
     assert out.count("synth: complete, skipped") == out.count("prepare: complete, skipped") == 2
+    assert out.count("gaze model=rgb_branch size=dreyeve: complete, skipped") == 1  # the cluster jobs: agents and tables
     log = (tmp_path / "jobs2" / "lightning_logs/tiny/agents/raw/seed2/pipeline.log").read_text()
     assert log.startswith("$ gazeattn fit ") and "$ gazeattn test " in log  # the run's own output, not the console's
 

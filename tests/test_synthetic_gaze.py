@@ -10,6 +10,9 @@ from gazeattn.synthetic import Mount, Population, RecordingSpec, observer
 from gazeattn.synthetic.episodes import record_episode
 from gazeattn.vocab import COMMAND_INDEX
 
+# one worker: the module-scoped set-up is built once (under xdist, once per worker that runs one of these)
+pytestmark = pytest.mark.xdist_group("synthetic_gaze")
+
 W, H = 128, 64
 SPEC = RecordingSpec(width=W, height=H, fov=90.0, frames=300)
 

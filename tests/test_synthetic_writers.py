@@ -17,6 +17,9 @@ from gazeattn.synthetic import CilSet, CilSpec, Population, RecordingSet, Record
 from gazeattn.synthetic.writers import RECORDING_COLUMNS, write_cil_file, write_recording
 from gazeattn.vocab import COMMANDS, LABELS
 
+# one worker: the module-scoped set-up is built once (under xdist, once per worker that runs one of these)
+pytestmark = pytest.mark.xdist_group("synthetic_writers")
+
 W, H, FRAMES = 64, 48, 40
 
 

@@ -55,7 +55,7 @@ stages:
     run: >-
       drive --config configs/demo/drive.yaml --agents '[expert, blind, "{logs}/agents/*/seed*"]'
       --gaze {logs}/gaze/intention --corl2017 {data}/corl2017 --out {logs}/drive --tasks [straight]
-      --conditions [training] --workers 2
+      --conditions [training] --workers 2 --max_steps 40
   - name: report
     run: >-
       report --config configs/demo/report.yaml --config conf/kill_report.yaml --logs {logs} --out {report}

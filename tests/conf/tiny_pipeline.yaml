@@ -1,5 +1,6 @@
 # A tiny pipeline of the demo's configs for tests/test_parallel_pipeline.py: two gaze fits and two agent fits
-# that can run side by side, then the tables. Paths relative to the folder it runs in ({{ }}: a literal brace).
+# that can run side by side, then the tables. No loader worker processes: starting them is much of a few-step
+# run. Paths relative to the folder it runs in ({{ }}: a literal brace).
 logs: lightning_logs/tiny
 report: reports/tiny
 data: data/tiny
@@ -24,7 +25,8 @@ stages:
           "configs/demo/{size}.yaml"]
     run_name: gaze/{model}
     args: [--data.init_args.cache, "{data}/gaze_cache", --trainer.max_steps, "4", --trainer.val_check_interval, "2",
-           --trainer.enable_progress_bar, "false", --data.init_args.batch_size, "2"]
+           --trainer.enable_progress_bar, "false", --data.init_args.batch_size, "2",
+           --data.init_args.num_workers, "0"]
     foreach: {model: [rgb_branch, mean_map], size: [dreyeve, mean_map]}
     zip: true
   - name: agents
@@ -32,7 +34,8 @@ stages:
     fit: [configs/trainer/agent.yaml, configs/data/driving.yaml, configs/agents/raw.yaml, configs/demo/agents.yaml]
     run_name: agents/raw/seed{seed}
     args: [--seed_everything, "{seed}", --data.init_args.root, "{data}/corl2017", --trainer.max_steps, "4",
-           --trainer.val_check_interval, "2", --trainer.enable_progress_bar, "false", --data.init_args.batch_size, "8"]
+           --trainer.val_check_interval, "2", --trainer.enable_progress_bar, "false", --data.init_args.batch_size, "8",
+           --data.init_args.num_workers, "0"]
     foreach: {seed: [1, 2]}
   - name: table1
     after: [gaze]
