@@ -93,6 +93,7 @@ def test_the_expert_completes_its_episodes_and_results_are_json(driven):
         assert json.loads(json.dumps(r)) == r
         assert (r["task"], r["condition"], r["pair"], r["seed"]) == (spec.task, spec.condition, spec.pair, spec.seed)
         assert r["success"] and r["end"] == "goal" and r["route_completion"] == 100.0
+        assert r["end_command"] == "none"  # the route's end: no command left to follow
         assert r["turns_completed"] == r["turns"] == (0 if spec.task == "straight" else 1)
         assert set(r["infractions"]) == set(INFRACTIONS)
         assert r["distance"] == pytest.approx(r["route_length"], abs=3.0)
@@ -109,6 +110,7 @@ def test_a_blind_agent_completes_no_turn(driven):
     np.testing.assert_array_equal(BlindAgent.from_table(table).table, table[:, :3].astype(np.float32))
     turns = list(run_episodes([e for e in plan if e.task == "one_turn"], agent, camera=TINY))
     assert turns and all(not r["success"] and r["turns_completed"] == 0 for r in turns)
+    assert {r["end_command"] for r in turns} <= {"left", "right"}  # each ended at its turn, off the route
     with pytest.raises(GazeattnError, match="^means: unknown command"):
         BlindAgent({"follow": (0, 0, 0), "reverse": (0, 0, 0)})
     with pytest.raises(GazeattnError, match="^means: expected a"):

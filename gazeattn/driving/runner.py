@@ -15,6 +15,7 @@ from gazeattn.synthetic.config import CilSpec, Mount
 from gazeattn.synthetic.env import DriveEnv
 from gazeattn.synthetic.goals import curves
 from gazeattn.synthetic.vector_env import ENV_OPTIONS, DriveVectorEnv
+from gazeattn.vocab import COMMANDS
 
 __all__ = ["looks", "make_env", "make_vector_env", "run_episode", "run_batched", "run_episodes", "run_suite", "slot_info"]
 
@@ -58,6 +59,8 @@ def _result(name: str, spec: EpisodeSpec, first: dict, last: dict, env: DriveEnv
         "start": [round(float(v), 3) for v in start], "goal": [round(float(v), 3) for v in goal],
         "route_length": round(float(first["route_length"]), 2), "timeout": round(float(first["timeout"]), 2),
         "success": bool(last["success"]), "end": str(last["end"]),
+        # the command being followed when the episode ended (at a failure: where on the route it failed)
+        "end_command": COMMANDS[int(last["command"])] if "command" in last else None,
         "route_completion": round(100.0 * float(last["progress"]), 2),
         "distance": round(float(last["distance"]), 2), "duration": round(float(last["duration"]), 2),
         "turns": len(turns), "turns_completed": int(np.sum(turns <= best_s)) if not last["success"] else len(turns),

@@ -12,6 +12,9 @@ two-level: seeds, then each seed's episodes; an agent of one seed, as the expert
 episodes alone), and each trained agent against raw: the difference in points (success) and in score, its
 interval, the probability of improvement over seeds and the verdict on "better than raw" (claim "above",
 higher is better). The expert and the image-blind agent are the bounds, not compared.
+
+Last, why they fail (gazeattn.reports.failures): each agent's episodes by how they ended, and its failed episodes
+by the command being followed at the end.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from gazeattn.driving.drive import EPISODES, read_episodes
 from gazeattn.driving.scores import driving_score
 from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
+from gazeattn.reports.failures import FAILURE_NOTE, failure_markdown
 from gazeattn.reports.table2 import AGENT_ORDER, REFERENCE
 from gazeattn.stats import Comparison, Estimate, compare, group_mean_interval
 from gazeattn.synthetic.goals import TASKS
@@ -229,7 +233,8 @@ def write_table(lines: Sequence[Mapping], out: str | Path) -> str:
     table, cells = summarise(lines), cells_of(lines)
     estimates, versus = intervals(lines), comparisons(lines)
     text = ("Table III: closed-loop driving, CoRL2017 suite in the synthetic world (mean ± std over seeds)\n\n"
-            + markdown(table, cells) + "\n" + INTERVAL_NOTE + "\n\n" + interval_markdown(table, estimates, versus))
+            + markdown(table, cells) + "\n" + INTERVAL_NOTE + "\n\n" + interval_markdown(table, estimates, versus)
+            + "\n" + FAILURE_NOTE + "\n\n" + failure_markdown(lines, [str(e["agent"]) for e in table]))
     out = Path(out)
     with atomic_path(out) as tmp:
         tmp.write_text(text)

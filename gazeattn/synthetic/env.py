@@ -156,4 +156,5 @@ class DriveEnv(gym.Env):
     def _info(self, frame: Frame, step: Step) -> dict[str, Any]:
         c = frame.clean
         return {"expert": (c.steer, c.throttle, c.brake), "progress": step.progress,
-                "distance_to_goal": step.distance_to_goal, "infractions": step.infractions, "t": frame.t}
+                "distance_to_goal": step.distance_to_goal, "infractions": step.infractions, "t": frame.t,
+                "command": int(frame.command)}  # the route's high-level command here (gazeattn.vocab.COMMANDS)
