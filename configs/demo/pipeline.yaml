@@ -57,14 +57,15 @@ stages:
       --model.init_args.checkpoint {logs}/gaze/intention
       --data.init_args.root {data}/corl2017 --data.init_args.cache {data}/gaze_cache
   # 5. the five agents, three seeds each (the capacity control dual_raw: configs/paper; 3 more dual-size runs
-  #    would take the demo past 20 minutes here)
+  #    would take the demo past 20 minutes here). dual first: its runs cost twice the others, and started last
+  #    the third one trained alone while the other core idled
   - name: agents
     after: [attention]
     fit: [configs/trainer/agent.yaml, configs/data/driving.yaml, "configs/agents/{agent}.yaml",
           configs/demo/agents.yaml]
     run_name: agents/{agent}/seed{seed}
     args: [--seed_everything, "{seed}", --data.init_args.root, "{data}/corl2017"]
-    foreach: {agent: [raw, hard, soft, baseline, dual], seed: [1, 2, 3]}
+    foreach: {agent: [dual, raw, hard, soft, baseline], seed: [1, 2, 3]}
   # 6. closed loop (beyond the paper): every agent, the expert and the image-blind agent drive the suite,
   #    hard, soft and dual with the intention-branched model online (Table III)
   - name: drive
