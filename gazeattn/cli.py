@@ -23,6 +23,7 @@ COMMANDS: dict[str, str] = {
     "report": "gazeattn.reports.report:report",
     "study-report": "gazeattn.reports.study:study_report",
     "drive": "gazeattn.driving.drive:drive",
+    "attribution": "gazeattn.reports.attribution:attribution",
 }
 
 LIGHTNING_SUBCOMMANDS = ("fit", "validate", "test", "predict")

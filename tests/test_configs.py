@@ -126,6 +126,9 @@ def test_command_stage_configs_parse_and_use_the_pipeline_roots(pipeline, comman
     elif argv[0] == "table1":  # a real data set's Table I: its fused and intention-branched runs
         assert [Path(p) for p in alone["runs"]] == [logs / "gaze" / "fusion", logs / "gaze" / "intention"]
         assert Path(alone["out"]).parent == Path(roots["report"])
+    elif argv[0] == "attribution":  # the agents of the pipeline's logs (the study: of its largest size)
+        assert alone["runs"] == [_agent_runs(logs, extra)]
+        assert Path(alone["out"]) == Path(roots["report"]) / "attribution"
     elif argv[0] in ("report", "study-report"):
         assert (Path(alone["logs"]), Path(alone["out"])) == (logs, Path(roots["report"]))
         assert Path(alone["cil_root"]) == data / "corl2017"

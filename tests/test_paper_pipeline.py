@@ -109,3 +109,4 @@ def test_the_paper_pipeline_runs_as_written(readme_run, monkeypatch):
     report = (workspace / "reports" / "paper" / "report.md").read_text()
     assert "Intention-Branched DR(eye)VE" in report and "| dual | 3 |" in report
     assert "## Table III" in report and "| expert | 1 | 1 |" in report and "| dual_raw | 3 | 3 |" in report
+    assert "## Where the agents look" in report and "| dual_raw | 3 | 6 |" in report  # 3 seeds, SeqVal's 6 frames

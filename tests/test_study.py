@@ -57,12 +57,13 @@ OVERRIDES = {
     "agents": AGENTS,
     "drive": ["--tasks", "[straight]", "--conditions", "[training]", "--episodes", "1", "--max_steps", "3",
               "--workers", "1"],  # in this process: 2 workers' start-up is 3x this drive's 6 short episodes
+    "attribution": ["--frames", "4", "--steps", "4"],
     "report": ["--sizes", json.dumps(SIZES), "--agents", json.dumps(TINY_AGENTS), "--seeds", json.dumps(SEEDS),
                "--gaze_runs", json.dumps(GAZE_RUNS)],
 }
 # the stages run: all but the fused model (Table I's claims need IB and one other scored model, the mean map)
 ONLY = ["synth", "prepare", "gaze_branches", "gaze_intention", "gaze_baselines", "attention", "agents", "drive",
-        "report"]
+        "attribution", "report"]
 
 
 def run_tiny_study(workspace: Path, jobs: int = 1) -> float:
@@ -84,8 +85,9 @@ def _tiny_study(folder: Path) -> Path:
     stages = {s["name"]: s for s in config["stages"]}
     stages["agents"]["foreach"] = {"train_files": SIZES, "agent": TINY_AGENTS, "seed": SEEDS}
     config["stages"] = [s for s in config["stages"] if s["name"] != "agents_masks"]
-    stages["drive"]["after"] = ["agents"]
-    stages["drive"]["foreach"] = {"train_files": SIZES[-1:]}
+    for name in ("drive", "attribution"):
+        stages[name]["after"] = ["agents"]
+        stages[name]["foreach"] = {"train_files": SIZES[-1:]}
     stages["gaze_baselines"]["foreach"] = {"model": ["mean_map"], "size": ["mean_map"]}
     path = folder / "study_pipeline.yaml"
     path.write_text(yaml.safe_dump(config, sort_keys=False))
@@ -116,6 +118,8 @@ def test_the_study_pipeline_runs_at_tiny_sizes(tmp_path):
     assert "Dual's gain over raw appears" in text or "At no training-set size studied" in text
     assert "## Table III" in text and "## Where these digits come from" in text and "dual (16 frames) seeds 1 2" in text
     assert "Every run trained 2 steps, the same at every size" in text
+    assert "## Where the agents look" in text and "](attribution/fig_attribution.png)" in text
+    assert "| raw | 2 | 4 |" in text  # the largest size's two seeds, 4 frames each
 
 
 

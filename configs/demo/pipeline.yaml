@@ -73,6 +73,12 @@ stages:
     run: >-
       drive --config configs/demo/drive.yaml --agents '[expert, blind, "{logs}/agents/*/seed*"]'
       --gaze {logs}/gaze/intention --corl2017 {data}/corl2017 --out {logs}/drive
-  # 7. the report: tables, figures, the paper's claims against the measured numbers
+  # 7. where the agents look: attribution of each agent's steering against the gaze model's maps (beyond the paper)
+  - name: attribution
+    after: [agents]
+    run: attribution --config configs/demo/attribution.yaml --runs '[{logs}/agents/*/seed*]' --out {report}/attribution
+    done: ["{report}/attribution/attribution.md"]
+  # 8. the report: tables, figures, the paper's claims against the measured numbers
   - name: report
-    run: report --config configs/demo/report.yaml --logs {logs} --out {report} --cil_root {data}/corl2017
+    run: >-
+      report --config configs/demo/report.yaml --logs {logs} --out {report} --cil_root {data}/corl2017

@@ -12,3 +12,4 @@ mask_split: SeqVal
 mask_frame: 120
 lam: 0.5
 drive_run: drive   # Table III from the drive stage's episodes
+attribution: attribution   # where the agents look: the attribution stage's folder under out

@@ -62,6 +62,11 @@ stages:
     run: >-
       drive --config configs/paper/drive.yaml --agents '[expert, blind, "{logs}/agents/*/seed*"]'
       --gaze {logs}/gaze/intention --corl2017 {data}/corl2017 --out {logs}/drive
+  - name: attribution   # where the agents look: attribution of their steering against the gaze model's maps
+    after: [agents]
+    run: attribution --config configs/paper/attribution.yaml --runs '[{logs}/agents/*/seed*]' --out {report}/attribution
+    done: ["{report}/attribution/attribution.md"]
   - name: report
     resources: {gpus_per_node: 0, cpus_per_task: 2, mem_gb: 8, timeout_min: 60}
-    run: report --config configs/paper/report.yaml --logs {logs} --out {report} --cil_root {data}/corl2017
+    run: >-
+      report --config configs/paper/report.yaml --logs {logs} --out {report} --cil_root {data}/corl2017

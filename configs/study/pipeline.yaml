@@ -91,6 +91,13 @@ stages:
       --agents '[expert, blind, "{logs}/agents/files{train_files}/*/seed*"]'
       --gaze {logs}/gaze/intention --corl2017 {data}/corl2017 --out {logs}/drive
     foreach: {train_files: [240]}
-  # 7. the study report: every claim per size and over every size, from the tables' intervals
+  # 7. where the agents of the largest size look: attribution of their steering against the gaze model's maps
+  - name: attribution
+    after: [agents, agents_masks]
+    run: attribution --config configs/study/attribution.yaml --runs '[{logs}/agents/files{train_files}/*/seed*]' --out {report}/attribution
+    done: ["{report}/attribution/attribution.md"]
+    foreach: {train_files: [240]}
+  # 8. the study report: every claim per size and over every size, from the tables' intervals
   - name: report
-    run: study-report --config configs/study/report.yaml --logs {logs} --out {report} --cil_root {data}/corl2017
+    run: >-
+      study-report --config configs/study/report.yaml --logs {logs} --out {report} --cil_root {data}/corl2017

@@ -11,3 +11,4 @@ sizes: [15, 60, 240]   # train_files of the agents stage's foreach (SeqTrain's f
 agent_run: agents/files{train_files}/{agent}/seed{seed}
 cil_root: data/study/corl2017
 drive_run: drive   # Table III from the drive stage's episodes (the largest size's agents)
+attribution: attribution   # where the agents look: the attribution stage's folder under out

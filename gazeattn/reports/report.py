@@ -279,6 +279,16 @@ def drive_section(drive: Path, out: Path, offline: Mapping[str, Mapping], which:
     ]
 
 
+def attribution_section(folder: Path, out: Path) -> list[str]:
+    """Where the agents look: `gazeattn attribution`'s table and figure from `folder`, linked from `out`."""
+    path = folder / "attribution.md"
+    if not path.is_file():
+        raise DataError(path, "missing: run `gazeattn attribution --out` into this folder first (or drop attribution)")
+    figure = os.path.relpath(folder / "fig_attribution.png", out)
+    return ["## Where the agents look (beyond the paper)", "",
+            path.read_text().replace("](fig_attribution.png)", f"]({figure})"), ""]
+
+
 def cpu_model() -> str:
     """This machine's CPU model ("model name" of /proc/cpuinfo, else platform.processor())."""
     try:
@@ -323,6 +333,7 @@ def report(
     lam: float = 0.5,
     speed_factor: float = 25.0,
     drive_run: str | None = None,
+    attribution: str | None = None,
     notes: str = "",
 ) -> Path:
     """Write `<out>/report.md`: the verdict on each of the paper's claims, Table I, Table II (mean/std over seeds,
@@ -343,6 +354,8 @@ def report(
         speed_factor: the agents' speed scaling (for the image-blind rows of Table II).
         drive_run: the `gazeattn drive` folder under `logs` (its episodes.jsonl) for Table III (table3.md/.csv),
             its figure and the closed-loop claims; none: no Table III.
+        attribution: the folder (under `out`, or absolute) where `gazeattn attribution` wrote where the agents
+            look; none: no such section.
         notes: free text appended to the report (e.g. what was measured about run time).
     """
     logs, out, cil_root = Path(logs), Path(out), Path(cil_root)
@@ -390,6 +403,7 @@ def report(
         "## Also measured", "",
         *[f"- {line}" for line in findings(summary, rows, per_town)], "",
         *(drive_section(logs / drive_run, out, summary) if drive_run else []),
+        *(attribution_section(out / attribution, out) if attribution else []),
         "## Figures", "",
         "Figure 7: test MAE of the agents during training (the line: the mean over seeds; the band: the seeds' "
         "range, min to max, at each validation); dashed: the image-blind predictor", "",

@@ -31,6 +31,7 @@ from gazeattn.reports.blind import BLIND_AGENTS
 from gazeattn.reports.report import (
     ClaimEvidence,
     agent_claims,
+    attribution_section,
     drive_section,
     gaze_claims,
     machine_section,
@@ -267,6 +268,7 @@ def study_report(
     cil_root: Path = Path("data/study/corl2017"),
     speed_factor: float = 25.0,
     drive_run: str | None = "drive",
+    attribution: str | None = None,
     notes: str = "",
 ) -> Path:
     """Write `<out>/report.md`: does human attention help the agents, across training-set sizes (module docstring).
@@ -284,6 +286,8 @@ def study_report(
         speed_factor: the agents' speed scaling (for the image-blind rows of Table II).
         drive_run: the `gazeattn drive` folder under `logs` whose episodes (the agents of the largest size) make
             Table III; none: no Table III.
+        attribution: the folder (under `out`, or absolute) where `gazeattn attribution` wrote where the agents
+            (of the largest size) look; none: no such section.
         notes: free text appended to the report.
     """
     logs, out, cil_root = Path(logs), Path(out), Path(cil_root)
@@ -343,6 +347,7 @@ def study_report(
         "## Learning speed and Table II, by training-set size", "",
         *per_size,
         *(drive_section(logs / drive_run, out, largest.summary, which) if drive_run else []),
+        *(attribution_section(out / attribution, out) if attribution else []),
         "## Table I: gaze prediction", "", table1_md, "",
     ]
     return write_report(out, text, notes, "study report")

@@ -3,3 +3,4 @@ gaze_runs: [gaze/rgb_branch, gaze/flow_branch, gaze/intention]
 agents: [raw, hard]
 seeds: [1]
 mask_frame: 5
+attribution: null   # the miniature pipeline has no attribution stage
