@@ -85,8 +85,8 @@ def _tiny_study(folder: Path) -> Path:
     stages = {s["name"]: s for s in config["stages"]}
     stages["agents"]["foreach"] = {"train_files": SIZES, "agent": TINY_AGENTS, "seed": SEEDS}
     config["stages"] = [s for s in config["stages"] if s["name"] != "agents_masks"]
+    stages["drive"]["after"] = ["agents"]
     for name in ("drive", "attribution"):
-        stages[name]["after"] = ["agents"]
         stages[name]["foreach"] = {"train_files": SIZES[-1:]}
     stages["gaze_baselines"]["foreach"] = {"model": ["mean_map"], "size": ["mean_map"]}
     path = folder / "study_pipeline.yaml"

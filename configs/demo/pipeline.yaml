@@ -75,7 +75,7 @@ stages:
       --gaze {logs}/gaze/intention --corl2017 {data}/corl2017 --out {logs}/drive
   # 7. where the agents look: attribution of each agent's steering against the gaze model's maps (beyond the paper)
   - name: attribution
-    after: [agents]
+    after: [drive]   # beside the drive, the drive's two workers would share the one core it got
     run: attribution --config configs/demo/attribution.yaml --runs '[{logs}/agents/*/seed*]' --out {report}/attribution
     done: ["{report}/attribution/attribution.md"]
   # 8. the report: tables, figures, the paper's claims against the measured numbers

@@ -63,7 +63,7 @@ stages:
       drive --config configs/paper/drive.yaml --agents '[expert, blind, "{logs}/agents/*/seed*"]'
       --gaze {logs}/gaze/intention --corl2017 {data}/corl2017 --out {logs}/drive
   - name: attribution   # where the agents look: attribution of their steering against the gaze model's maps
-    after: [agents]
+    after: [drive]   # beside the drive, the drive's two workers would share the one core it got
     run: attribution --config configs/paper/attribution.yaml --runs '[{logs}/agents/*/seed*]' --out {report}/attribution
     done: ["{report}/attribution/attribution.md"]
   - name: report

@@ -93,7 +93,7 @@ stages:
     foreach: {train_files: [240]}
   # 7. where the agents of the largest size look: attribution of their steering against the gaze model's maps
   - name: attribution
-    after: [agents, agents_masks]
+    after: [drive]   # beside the drive, the drive's two workers would share the one core it got
     run: attribution --config configs/study/attribution.yaml --runs '[{logs}/agents/files{train_files}/*/seed*]' --out {report}/attribution
     done: ["{report}/attribution/attribution.md"]
     foreach: {train_files: [240]}
