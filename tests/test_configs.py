@@ -116,12 +116,12 @@ def test_command_stage_configs_parse_and_use_the_pipeline_roots(pipeline, comman
         assert Path(alone["model"]["init_args"]["checkpoint"]) == logs / "gaze" / "intention"
         assert Path(alone["data"]["init_args"]["root"]) == data / "corl2017"
         assert Path(alone["data"]["init_args"]["cache"]) == data / "gaze_cache"
-    elif argv[0] == "drive":
-        assert (Path(alone["out"]), Path(alone["corl2017"])) == (logs / "drive", data / "corl2017")
+    elif argv[0] == "drive":  # the drive, or the paper's NoCrash-style one beside it
+        assert Path(alone["out"]) in (logs / "drive", logs / "drive_nocrash") and Path(alone["corl2017"]) == data / "corl2017"
         assert Path(alone["gaze"]) == logs / "gaze" / "intention"
         assert _agent_runs(logs, extra) in alone["agents"]
     elif argv[0] == "table3":
-        assert [Path(p) for p in alone["episodes"]] == [logs / "drive"]
+        assert [Path(p) for p in alone["episodes"]] in ([logs / "drive"], [logs / "drive_nocrash"])
         assert Path(alone["out"]).parent == Path(roots["report"])
     elif argv[0] == "table1":  # a real data set's Table I: its fused and intention-branched runs
         assert [Path(p) for p in alone["runs"]] == [logs / "gaze" / "fusion", logs / "gaze" / "intention"]

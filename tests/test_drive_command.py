@@ -130,6 +130,8 @@ def test_max_steps_ends_every_episode_unfinished_after_that_many_steps(setup):
     (["--episodes=0"], "episodes: must be >= 1"),
     (["--max_steps=0"], "max_steps: must be >= 1"),
     (["--batch=0"], "batch: must be >= 1"),
+    (["--population={Town09: [100, 250]}"], "population: unknown town 'Town09'"),
+    (["--population={Town01: [-1, 250]}"], "population.Town01: expected (vehicles, pedestrians) >= 0"),
     (["--gaze=null"], "gaze: the 'hard' agent"),
     (["--corl2017=null"], "corl2017: the blind agent needs"),
     (["--agents=[nowhere/*]"], "agents: 'nowhere/\\*' matches no run folder"),

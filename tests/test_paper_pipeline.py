@@ -45,7 +45,8 @@ REPORT = ["--mask_frame", "3"]  # the frame of Figure 4: the tiny SeqVal has 6
 # one short episode per agent, cut after 1 step (the paper-size gaze model online is seconds a step on a CPU)
 DRIVE = ["--tasks", "[straight]", "--conditions", "[training]", "--episodes", "1", "--max_steps", "1"]
 OVERRIDES = {"synth": SYNTH, "gaze_branches": GAZE, "gaze_fusion": GAZE, "gaze_intention": GAZE,
-             "gaze_baselines": GAZE[:-len(NARROW)], "attention": PREDICT, "agents": AGENTS, "drive": DRIVE, "report": REPORT,
+             "gaze_baselines": GAZE[:-len(NARROW)], "attention": PREDICT, "agents": AGENTS, "drive": DRIVE,
+             "drive_nocrash": DRIVE[2:], "report": REPORT,  # NoCrash's drive keeps its task (navigation_dynamic)
              # the mean map has no width: its stage's other runs get theirs by their labels
              **{f"gaze_baselines model={m}": NARROW for m in ("mlnet", "rmdn", "deepgaze")}}
 pytestmark = pytest.mark.xdist_group("paper_pipeline")  # one worker: the pipeline continues the README's folder
@@ -109,4 +110,6 @@ def test_the_paper_pipeline_runs_as_written(readme_run, monkeypatch):
     report = (workspace / "reports" / "paper" / "report.md").read_text()
     assert "Intention-Branched DR(eye)VE" in report and "| dual | 3 |" in report
     assert "## Table III" in report and "| expert | 1 | 1 |" in report and "| dual_raw | 3 | 3 |" in report
+    nocrash = (workspace / "reports" / "paper" / "table3_nocrash.md").read_text()
+    assert "navigation_dynamic / training" in nocrash and "| expert | 1 | 1 |" in nocrash
     assert "## Where the agents look" in report and "| dual_raw | 3 | 6 |" in report  # 3 seeds, SeqVal's 6 frames

@@ -62,6 +62,14 @@ stages:
     run: >-
       drive --config configs/paper/drive.yaml --agents '[expert, blind, "{logs}/agents/*/seed*"]'
       --gaze {logs}/gaze/intention --corl2017 {data}/corl2017 --out {logs}/drive
+  - name: drive_nocrash   # the same agents in NoCrash-style dense traffic, an episode ending at its first collision
+    after: [agents]
+    run: >-
+      drive --config configs/paper/drive_nocrash.yaml --agents '[expert, blind, "{logs}/agents/*/seed*"]'
+      --gaze {logs}/gaze/intention --corl2017 {data}/corl2017 --out {logs}/drive_nocrash
+  - name: table3_nocrash
+    after: [drive_nocrash]
+    run: table3 --config configs/paper/table3_nocrash.yaml --episodes '[{logs}/drive_nocrash]' --out {report}/table3_nocrash.md
   - name: attribution   # where the agents look: attribution of their steering against the gaze model's maps
     after: [drive]   # beside the drive, the drive's two workers would share the one core it got
     run: attribution --config configs/paper/attribution.yaml --runs '[{logs}/agents/*/seed*]' --out {report}/attribution

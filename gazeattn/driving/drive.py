@@ -282,6 +282,7 @@ def drive(
     episodes: int = 25,
     seed: int | None = None,
     end_on_collision: bool = False,
+    population: dict[str, tuple[int, int]] | None = None,
     max_steps: int | None = None,
     workers: int = 1,
     batch: int = BATCH,
@@ -302,6 +303,8 @@ def drive(
         episodes: per task and condition (CoRL2017: 25).
         seed: the town seed, when not the synth config's.
         end_on_collision: end an episode at its first collision (NoCrash's rule).
+        population: navigation_dynamic's (vehicles, pedestrians) per town (default CoRL2017's: Town01 (20, 50),
+            Town02 (15, 50); NoCrash's dense traffic: configs/paper/drive_nocrash.yaml).
         max_steps: end every episode after this many steps, unfinished (a smoke run of large models, e.g. the
             paper pipeline's test on a CPU; not for results).
         workers: episodes driven in parallel processes (results do not depend on it).
@@ -317,7 +320,8 @@ def drive(
         raise GazeattnError(f"max_steps: must be >= 1, got {max_steps}")
     world.max_steps = max_steps
     suite = Suite(tasks=list(tasks) if tasks is not None else Suite().tasks, conditions=pick_conditions(conditions),
-                  episodes=episodes, seed=world.seed, end_on_collision=end_on_collision)
+                  episodes=episodes, seed=world.seed, end_on_collision=end_on_collision,
+                  **({"population": {t: tuple(p) for t, p in population.items()}} if population is not None else {}))
     plan = suite.plan()  # checks the suite: nothing is written for a bad one
     if workers < 1:
         raise GazeattnError(f"workers: must be >= 1, got {workers}")
