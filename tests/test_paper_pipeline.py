@@ -46,7 +46,9 @@ REPORT = ["--mask_frame", "3"]  # the frame of Figure 4: the tiny SeqVal has 6
 DRIVE = ["--tasks", "[straight]", "--conditions", "[training]", "--episodes", "1", "--max_steps", "1"]
 OVERRIDES = {"synth": SYNTH, "gaze_branches": GAZE, "gaze_fusion": GAZE, "gaze_intention": GAZE,
              "gaze_baselines": GAZE[:-len(NARROW)], "attention": PREDICT, "agents": AGENTS, "drive": DRIVE,
-             "drive_nocrash": DRIVE[2:], "report": REPORT,  # NoCrash's drive keeps its task (navigation_dynamic)
+             # NoCrash's drive keeps its task (navigation_dynamic); a few of its dense traffic's cars and people
+             "drive_nocrash": [*DRIVE[2:], "--population", "{Town01: [4, 4], Town02: [4, 4]}"],
+             "attribution": ["--steps", "4"], "report": REPORT,
              # the mean map has no width: its stage's other runs get theirs by their labels
              **{f"gaze_baselines model={m}": NARROW for m in ("mlnet", "rmdn", "deepgaze")}}
 pytestmark = pytest.mark.xdist_group("paper_pipeline")  # one worker: the pipeline continues the README's folder
