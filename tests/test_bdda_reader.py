@@ -92,3 +92,51 @@ def test_a_missing_map_video_is_one_line(tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1 and err.startswith("gazeattn: error: ")
     assert "training/gazemap_videos/3_pure_hm.mp4: missing file (the gaze-map video of camera_videos/3.mp4" in err
     assert not cache.exists()
+
+
+def _vehicle_xlsx(path, frames, speed_kmh, course, header=None, shuffle=True):
+    """A SCOUT vehicle_data/<id>.xlsx: an unnamed index column, then SCOUT's columns; rows shuffled."""
+    from openpyxl import Workbook
+
+    wb = Workbook()
+    sheet = wb.active
+    sheet.append(header or [None, "frame", "speed (km/h)", "course", "lat", "lon", "lat_m", "lon_m", "lat action",
+                            "acc (m/s2)", "context"])
+    order = np.random.default_rng(0).permutation(len(frames)) if shuffle else np.arange(len(frames))
+    for i in order:
+        sheet.append([int(i), int(frames[i]), float(speed_kmh[i]), float(course[i]), 37.8, -122.2, 0.0, 0.0, "", 0.0,
+                      "unsignalized;yield;0"])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    wb.save(path)
+
+
+def test_commands_and_speed_from_scout_vehicle_data(tmp_path):
+    """A right turn at 10 m/s: heading 0 deg for 80 map frames, 0 -> 90 over the next 28, then 90 (29 fps)."""
+    write_bdda(tmp_path / "bdda", "training", 7, seconds=6.0)
+    write_bdda(tmp_path / "bdda", "training", 8, seconds=0.2)  # no vehicle file: commands none, no speed
+    n = 174  # map frames of 6 s at 29 fps
+    course = np.clip((np.arange(n) - 80) / 28, 0, 1) * 90.0
+    _vehicle_xlsx(tmp_path / "vehicle" / "7.xlsx", np.arange(n), np.full(n, 36.0), course)
+    episodes = {e.name: e for e in open_episodes("bdda", str(tmp_path / "bdda"), vehicle_data=str(tmp_path / "vehicle"))}
+    turn = episodes["bdda_7"]
+    assert len(turn.commands) == n and turn.meta["commands"] == "derived from vehicle data"
+    np.testing.assert_allclose(turn.speed, 10.0)  # 36 km/h
+    # frame k at s = k x 10/29 m: the turn (s 27.6-37.2 m) within 25 m ahead / 10 m behind gives `right`
+    assert turn.commands[0] == turn.commands[-1] == COMMAND_INDEX["follow"]
+    assert (turn.commands[50:100] == COMMAND_INDEX["right"]).all()
+    assert set(turn.commands.tolist()) == {COMMAND_INDEX["follow"], COMMAND_INDEX["right"]}
+    other = episodes["bdda_8"]
+    assert (other.commands == COMMAND_INDEX["none"]).all() and other.speed is None
+    assert other.meta["commands"] == "none (no vehicle data)"
+
+
+def test_a_vehicle_file_without_course_is_one_line(tmp_path, capsys):
+    write_bdda(tmp_path / "bdda", "training", 7, seconds=0.2)
+    _vehicle_xlsx(tmp_path / "vehicle" / "7.xlsx", np.arange(6), np.full(6, 36.0), np.zeros(6),
+                  header=[None, "frame", "speed (km/h)", "heading"])
+    cache = tmp_path / "cache"
+    assert main(["prepare", "--root", str(tmp_path / "bdda"), "--cache", str(cache), "--reader", "bdda",
+                 "--reader_options", f"{{vehicle_data: {tmp_path / 'vehicle'}}}", *SIZES]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "vehicle/7.xlsx: no column 'course'" in err[0]
+    assert not cache.exists()

@@ -2,14 +2,17 @@
 # BDD-A (Xia et al.) as it ships, in data/bdda: <root>/{training,validation,test}/{camera_videos/<id>.mp4,
 # gazemap_videos/<id>_pure_hm.mp4}.
 # The cache at the paper's sizes (448x448 full frames and maps, 112x112 coarse clips), as configs/paper's, in
-# data/bdda/gaze_cache. Commands: none (the download has no vehicle data): every frame uses the follow branch, so
-# the intention-branched model trains its follow branch only.
+# data/bdda/gaze_cache. Commands: derived from SCOUT's vehicle data (speed and course per frame,
+# extra_annotations/BDD-A/vehicle_data/<id>.xlsx, 1,341 of the videos) where reader_options.vehicle_data names that
+# folder; without it (the download alone has no vehicle data) every frame is `none`, the follow branch, and the
+# intention-branched model trains that branch only.
 root: data/bdda
 cache: data/bdda/gaze_cache
 reader: bdda
 # The data set's own split folders (training -> train, validation -> val, test/testing -> test).
 # reader_options (docs/datasets.md): map_crop_y (default 96, centred; SCOUT cuts at 91), sample_hz (default the
-# gaze-map video's rate), map_fps, exclude (SCOUT's extra_annotations/BDD-A/exclude_videos.json, or a list).
+# gaze-map video's rate), map_fps, exclude (SCOUT's extra_annotations/BDD-A/exclude_videos.json, or a list),
+# vehicle_data (e.g. data/bdda/vehicle_data: SCOUT's folder of <id>.xlsx, for the commands).
 reader_options: {}
 full_size: 448
 coarse_size: 112
