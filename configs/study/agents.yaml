@@ -9,7 +9,7 @@
 # (6 agents x 3 sizes x 5 seeds) must take ~65 of the study's 90 minutes on a 2-core CPU at ~0.15 s per raw step
 # (two runs side by side); dual and dual_raw (two conv stacks) cost twice, so the 90 runs are worth 120 raw runs:
 # 120 x 400 x 0.15 s = 7,200 s over 2 jobs = 60 min, plus validation and start-up. Steps growing with the set
-# (16x from the smallest to the largest) would not fit, and the demo's 600 steps would take ~95 min alone.
+# (16x from the smallest to the largest) would not fit, and 600 steps (the demo's before session 8) would take ~95 min alone.
 # Validation (the whole test split) every 50 steps: Figure 7's curves and the learning speed get 8 points.
 # A checkpoint every 400 steps and last.ckpt: the run's one tested checkpoint is its final one.
 trainer:
