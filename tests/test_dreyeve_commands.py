@@ -11,7 +11,8 @@ from lightning.pytorch import Trainer
 
 from gazeattn.cli import main
 from gazeattn.data.cache import read_index
-from gazeattn.data.dreyeve import commands_from_speed_course, open_sequence
+from gazeattn.data.commands_from_motion import commands_from_speed_course
+from gazeattn.data.dreyeve import FPS, open_sequence
 from gazeattn.data.gaze_datamodule import GazeDataModule
 from gazeattn.data.prepare import prepare
 from gazeattn.errors import DataError
@@ -54,7 +55,7 @@ def test_commands_from_the_speed_and_course_file(tmp_path):
     # a course lost for a while holds the last one (a NaN speed: standing still)
     course, speed = COURSE.copy(), SPEED_KMH / 3.6
     course[50:55], speed[80:82] = np.nan, np.nan
-    np.testing.assert_array_equal(commands_from_speed_course(speed, course), ep.commands)
+    np.testing.assert_array_equal(commands_from_speed_course(speed, course, FPS), ep.commands)
 
 
 def test_a_file_without_course_is_refused(tmp_path, capsys):

@@ -27,7 +27,8 @@ import numpy as np
 
 from gazeattn.vocab import COMMAND_INDEX
 
-__all__ = ["AHEAD_M", "BEHIND_M", "TURN_DEG", "heading_change", "commands_from_track", "track_from_speed_course"]
+__all__ = ["AHEAD_M", "BEHIND_M", "TURN_DEG", "heading_change", "commands_from_track", "track_from_speed_course",
+           "commands_from_speed_course"]
 
 AHEAD_M = 25.0  # path ahead of the frame whose heading change makes its command
 BEHIND_M = 10.0  # path behind it (the command holds to the turn's exit)
@@ -124,3 +125,16 @@ def track_from_speed_course(speed_mps, course_deg, fps: float) -> np.ndarray:
         raise ValueError(f"fps: expected > 0, got {fps!r}")
     step = np.clip(speed, 0.0, None)[:-1, None] / fps * np.stack([np.cos(course), np.sin(course)], axis=1)[:-1]
     return np.concatenate([np.zeros((1, 2)), np.cumsum(step, axis=0)])
+
+
+def commands_from_speed_course(speed_mps: np.ndarray, course_deg: np.ndarray, fps: float) -> np.ndarray:
+    """Command index (N,) of each frame from the per-frame speed (N,) m/s and course (N,) degrees (clockwise
+    from north), sampled at `fps` (DR(eye)VE's files, BDD-A's vehicle data): the path integrated from them, the heading the course.
+    A NaN speed counts as standing still; a NaN course holds the last known one (the first known, before it)."""
+    course = np.asarray(course_deg, np.float64)
+    known = np.flatnonzero(np.isfinite(course))
+    if len(known) == 0:
+        raise ValueError("course_deg: no finite course, so no heading to derive commands from")
+    course = course[known[np.clip(np.searchsorted(known, np.arange(len(course)), side="right") - 1, 0, None)]]
+    speed = np.nan_to_num(np.asarray(speed_mps, np.float64), nan=0.0)
+    return commands_from_track(track_from_speed_course(speed, course, fps), course)

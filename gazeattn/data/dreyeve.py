@@ -20,12 +20,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from gazeattn.data.commands_from_motion import commands_from_track, track_from_speed_course
+from gazeattn.data.commands_from_motion import commands_from_speed_course
 from gazeattn.data.episodes import Episode
 from gazeattn.data.recording import read_rgb
 from gazeattn.errors import DataError
 
-__all__ = ["TRAIN_SEQUENCES", "FPS", "open_sequence", "open_episodes", "commands_from_speed_course"]
+__all__ = ["TRAIN_SEQUENCES", "FPS", "open_sequence", "open_episodes"]
 
 TRAIN_SEQUENCES = range(1, 38)
 FPS = 25.0
@@ -97,19 +97,6 @@ def _read_motion(path: Path, frames: int) -> tuple[np.ndarray, np.ndarray]:
     return motion[:, 1] / 3.6, motion[:, 2]  # km/h -> m/s
 
 
-def commands_from_speed_course(speed_mps: np.ndarray, course_deg: np.ndarray, fps: float = FPS) -> np.ndarray:
-    """Command index (N,) of each frame from the per-frame speed (N,) m/s and course (N,) degrees (clockwise
-    from north): the path integrated from them, the heading the course (gazeattn.data.commands_from_motion).
-    A NaN speed counts as standing still; a NaN course holds the last known one (the first known, before it)."""
-    course = np.asarray(course_deg, np.float64)
-    known = np.flatnonzero(np.isfinite(course))
-    if len(known) == 0:
-        raise ValueError("course_deg: no finite course, so no heading to derive commands from")
-    course = course[known[np.clip(np.searchsorted(known, np.arange(len(course)), side="right") - 1, 0, None)]]
-    speed = np.nan_to_num(np.asarray(speed_mps, np.float64), nan=0.0)
-    return commands_from_track(track_from_speed_course(speed, course, fps), course)
-
-
 def open_sequence(folder: str | Path, split: str | None = None) -> Episode:
     """One DR(eye)VE sequence folder as an Episode (videos or unrolled images); checked now, read lazily."""
     folder = Path(folder)
@@ -161,7 +148,7 @@ def open_sequence(folder: str | Path, split: str | None = None) -> Episode:
 
     speed, course = _read_motion(folder / SPEED_FILE, n)
     try:
-        commands = commands_from_speed_course(speed, course)
+        commands = commands_from_speed_course(speed, course, FPS)
     except ValueError as err:
         raise DataError(folder / SPEED_FILE, str(err)) from None
     return Episode(

@@ -35,8 +35,8 @@ from gazeattn.driving.loading import RunConfig, load_run_model
 from gazeattn.errors import DataError, GazeattnError
 from gazeattn.io import atomic_path
 from gazeattn.metrics.functional import cc, kld
-from gazeattn.reports.table2 import AGENT_ORDER
-from gazeattn.stats import Comparison, Estimate, compare, group_mean_interval
+from gazeattn.reports.table2 import in_agent_order
+from gazeattn.stats import Comparison, compare, group_mean_interval
 
 __all__ = ["RunAttribution", "attribute_run", "summarise", "markdown", "write_attribution", "attribution"]
 
@@ -109,11 +109,6 @@ def attribute_run(run: str | Path, frames: int = 32, steps: int = 32) -> RunAttr
                           gaze.numpy(), maps.numpy())
 
 
-def _order(agents: Sequence[str]) -> list[str]:
-    rank = {a: i for i, a in enumerate(AGENT_ORDER)}
-    return sorted(set(agents), key=lambda a: (rank.get(a, len(rank)), a))
-
-
 def summarise(results: Sequence[RunAttribution]) -> dict[str, dict[str, object]]:
     """Per agent: seeds, frames, and per metric its Estimate (mean over seeds, two-level interval) and, for CC
     and KLD, the Comparison against raw (None for raw itself or without raw)."""
@@ -121,7 +116,7 @@ def summarise(results: Sequence[RunAttribution]) -> dict[str, dict[str, object]]
     for r in results:
         by_agent.setdefault(r.agent, []).append(r)
     out: dict[str, dict[str, object]] = {}
-    for agent in _order(list(by_agent)):
+    for agent in in_agent_order(by_agent):
         runs = by_agent[agent]
         row: dict[str, object] = {"seeds": len(runs), "frames": len(runs[0].cc)}
         for name, label, higher, claim in METRICS:
@@ -135,14 +130,8 @@ def summarise(results: Sequence[RunAttribution]) -> dict[str, dict[str, object]]
     return out
 
 
-def _interval(e: Estimate, digits: int = 3) -> str:
-    return f"{e.value:.{digits}f} [{e.low:.{digits}f}, {e.high:.{digits}f}]"
-
-
-def _versus(c: Comparison | None, digits: int = 3) -> str:
-    if c is None:
-        return "—"
-    return f"{c.diff:+.{digits}f} [{c.low:+.{digits}f}, {c.high:+.{digits}f}], {c.verdict}"
+def _versus(c: Comparison | None) -> str:
+    return "—" if c is None else f"{c.cell(relative=False, decimals=3)}, {c.verdict}"
 
 
 NOTE = (
@@ -159,8 +148,8 @@ def markdown(summary: Mapping[str, Mapping[str, object]]) -> str:
     head = ["Agent", "seeds", "frames", "CC", "KLD", "CC vs raw", "KLD vs raw"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for agent, row in summary.items():
-        lines.append("| " + " | ".join([agent, str(row["seeds"]), str(row["frames"]), _interval(row["cc"]),
-                                        _interval(row["kld"]), _versus(row["cc_vs_raw"]),
+        lines.append("| " + " | ".join([agent, str(row["seeds"]), str(row["frames"]), row["cc"].cell(3),
+                                        row["kld"].cell(3), _versus(row["cc_vs_raw"]),
                                         _versus(row["kld_vs_raw"])]) + " |")
     return "\n".join(lines) + "\n"
 
@@ -177,7 +166,7 @@ def _figure(results: Sequence[RunAttribution], path: Path, examples: int = 3) ->
     first: dict[str, RunAttribution] = {}
     for r in sorted(results, key=lambda r: (r.seed is None, r.seed or 0)):
         first.setdefault(r.agent, r)
-    agents = _order(list(first))
+    agents = in_agent_order(first)
     ref = first[agents[0]]
     rows = np.unique(np.linspace(0, len(ref.cc) - 1, min(examples, len(ref.cc))).round().astype(int))
     fig, axes = plt.subplots(len(rows), 2 + len(agents), figsize=(2.2 * (2 + len(agents)), 1.3 * len(rows)),

@@ -136,7 +136,7 @@ def _area_cell(value: Estimate | float | None) -> str:
         return "n/a"
     if not isinstance(value, Estimate):
         return f"{value:.4f} (1 seed)"
-    return f"{value.value:.4f} [{value.low:.4f}, {value.high:.4f}]"
+    return value.cell(4)
 
 
 def _versus_cell(c: Comparison | None, relative: bool) -> str:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,12 +68,16 @@ def collect(runs: Sequence[Path]) -> list[dict[str, object]]:
     return list(latest.values())
 
 
+def in_agent_order(agents: Iterable[str]) -> list[str]:
+    """The distinct agent names in Table II's order (AGENT_ORDER), others after them by name."""
+    return sorted(set(agents), key=lambda a: (AGENT_ORDER.index(a) if a in AGENT_ORDER else len(AGENT_ORDER), a))
+
+
 def summarise(rows: Sequence[Mapping[str, object]], town: str = ALL_TOWNS) -> list[dict[str, object]]:
     """Per agent: seeds, and mean and std (over seeds, ddof 1; 0 for one seed) of every metric, on the rows of
     one town ("all": the whole test split); a metric a row lacks (an older run's) counts as NaN."""
     rows = [r for r in rows if r.get("town", ALL_TOWNS) == town]
-    agents = sorted({str(r["agent"]) for r in rows},
-                    key=lambda a: (AGENT_ORDER.index(a) if a in AGENT_ORDER else len(AGENT_ORDER), a))
+    agents = in_agent_order(str(r["agent"]) for r in rows)
     table = []
     for agent in agents:
         mine = sorted((r for r in rows if r["agent"] == agent), key=lambda r: str(r["seed"]))  # order-free sums

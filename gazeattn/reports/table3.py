@@ -160,10 +160,6 @@ def comparisons(lines: Sequence[Mapping]) -> dict[str, dict[str, Comparison | st
     return out
 
 
-def _interval_cell(e: Estimate, digits: int) -> str:
-    return f"{e.value:.{digits}f} [{e.low:.{digits}f}, {e.high:.{digits}f}]"
-
-
 def _versus_cells(c: Comparison | str | None, digits: int) -> list[str]:
     if c is None:
         return ["—"] * 3
@@ -183,8 +179,8 @@ def interval_markdown(table: Sequence[Mapping], estimates: Mapping[str, Mapping[
     for e in table:
         agent = str(e["agent"])
         mine = versus.get(agent, {})
-        cells = [agent, str(e["seeds"]), str(e["episodes"]), _interval_cell(estimates[agent]["success_rate"], 0),
-                 _interval_cell(estimates[agent]["driving_score"], 2),
+        cells = [agent, str(e["seeds"]), str(e["episodes"]), estimates[agent]["success_rate"].cell(0),
+                 estimates[agent]["driving_score"].cell(2),
                  *_versus_cells(mine.get("success_rate"), 0), *_versus_cells(mine.get("driving_score"), 2)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

@@ -64,6 +64,10 @@ class Estimate:
     low: float
     high: float
 
+    def cell(self, digits: int) -> str:
+        """The estimate and its interval as a markdown cell with `digits` decimals, e.g. '0.267 [0.237, 0.293]'."""
+        return f"{self.value:.{digits}f} [{self.low:.{digits}f}, {self.high:.{digits}f}]"
+
 
 @dataclass(frozen=True)
 class DifferenceInterval:

@@ -12,7 +12,7 @@ Commands and speed come from SCOUT's vehicle data where it is given (`vehicle_da
 `extra_annotations/BDD-A/vehicle_data/` of SCOUT; columns `frame`, `speed (km/h)`, `course`, ..., found by their
 names): one row per gaze-map frame (~29 fps, rows paired with map frames by their `frame` number), the path
 integrated from speed and course and each frame's command derived from the heading change ahead
-(`gazeattn.data.dreyeve.commands_from_speed_course`, the rule of gazeattn.data.commands_from_motion; no junctions
+(`gazeattn.data.commands_from_motion.commands_from_speed_course`, as for DR(eye)VE; no junctions
 are marked, so `left`, `right` or `follow`). A video without a vehicle file keeps `none` and no speed.
 """
 
@@ -25,6 +25,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from gazeattn.data.commands_from_motion import commands_from_speed_course
 from gazeattn.data.episodes import Episode
 from gazeattn.data.json_file import read_json
 from gazeattn.data.readers.media import Video, video_frames, video_info
@@ -97,8 +98,6 @@ def read_vehicle_data(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _motion(vehicle: Path, map_idx: np.ndarray, map_fps: float) -> tuple[np.ndarray, np.ndarray]:
     """(commands (n,), speed (n,) m/s) of the output frames, whose map frames are map_idx, from a vehicle file."""
-    from gazeattn.data.dreyeve import commands_from_speed_course
-
     frame, speed, course = read_vehicle_data(vehicle)
     try:
         commands = commands_from_speed_course(speed, course, map_fps)
