@@ -4,11 +4,11 @@ The agents train in bf16 mixed precision (`Trainer(precision="bf16-mixed")`) whe
 natively: CPUs with AMX-BF16 or AVX512-BF16 (through oneDNN) and CUDA GPUs with native bf16 (Ampere and later;
 emulated bf16 does not count). Everywhere else "32-true": a CPU without native bf16 runs bf16 slower than fp32,
 so a user on an older machine must not get it. The gaze models stay "32-true" (see `precision_for`).
-Channels-last only where it was measured to help (benchmarks/bench_agent_step.py, on a 2-core CPU with
-AMX-BF16): the gaze models' C3D convs (fp32 step 1.5-1.6x in channels-last-3d; bf16 2.0-2.5x); not the agents,
-where it gained nothing consistent (demo width within 3%; paper width -12% to +10%; batch norm over 4
-channels runs 3-4x slower in it).
-Unmeasured devices keep the default format.
+Channels-last only where it was measured to help (benchmarks/bench_agent_step.py): the gaze models' C3D convs
+on every CPU (fp32 step 1.5-1.6x in channels-last-3d on a 2-core CPU with AMX-BF16, bf16 2.0-2.5x; fp32 1.32x
+on a 2-core AMD EPYC Zen 3 with AVX2 only: 54.9 against 72.5 ms a demo branch step); not the agents, where it
+gained nothing consistent (demo width within 3%; paper width -12% to +10%; batch norm over 4 channels runs 3-4x
+slower in it). Unmeasured devices (GPUs included) keep the default format.
 
 Training in fp32 on a CPU (machines without native bf16, or `--trainer.precision 32-true`), the agents also get
 (measured on a 2-core AMD EPYC Zen 3, AVX2 only, benchmarks/bench_agent_step.py): batch norm over fewer than
@@ -110,8 +110,9 @@ def precision_for(accelerator: str = AUTO, model: ModelKind = "agent") -> str:
 
 
 def channels_last_for(accelerator: str = AUTO, model: ModelKind = "agent") -> bool:
-    """Whether to train `model` ("agent" or "gaze") channels-last: the gaze models on a CPU with native bf16."""
-    return model == "gaze" and device_type(accelerator) == "cpu" and cpu_bf16_native()
+    """Whether to train `model` ("agent" or "gaze") channels-last: the gaze models on a CPU, with or without
+    native bf16 (they train in fp32 either way)."""
+    return model == "gaze" and device_type(accelerator) == "cpu"
 
 
 def _fp32_cpu_agent(accelerator: str, model: ModelKind, precision: str) -> bool:

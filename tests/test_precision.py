@@ -43,7 +43,8 @@ def test_a_cpu_without_native_bf16_keeps_fp32_with_fused_adam_and_nchw_narrow_ba
     assert precision_for("cpu") == "32-true" and precision_for("auto") == "32-true"
     fused = precision.cpu_fused_adam_available()
     assert choose("cpu", "agent") == Choice("32-true", False, fused, precision.NARROW_CHANNELS)
-    assert choose("cpu", "gaze") == Choice("32-true", False)  # the gaze models as before
+    assert choose("cpu", "gaze") == Choice("32-true", True)  # the gaze models channels-last on every CPU
+    assert str(choose("cpu", "gaze")) == "32-true + channels-last"
 
 
 @pytest.mark.parametrize(("amx", "avx512_bf16"), [(True, False), (False, True), (True, True)])
