@@ -73,9 +73,16 @@ stages:
     run: >-
       drive --config configs/demo/drive.yaml --agents '[expert, blind, "{logs}/agents/*/seed*"]'
       --gaze {logs}/gaze/intention --corl2017 {data}/corl2017 --out {logs}/drive
+  #    and the two navigation tasks, in the training condition (configs/demo/drive_navigation.yaml says why)
+  - name: drive_navigation
+    after: [drive]   # the same episodes.jsonl: one drive at a time writes it
+    run: >-
+      drive --config configs/demo/drive.yaml --config configs/demo/drive_navigation.yaml
+      --agents '[expert, blind, "{logs}/agents/*/seed*"]'
+      --gaze {logs}/gaze/intention --corl2017 {data}/corl2017 --out {logs}/drive
   # 7. where the agents look: attribution of each agent's steering against the gaze model's maps (beyond the paper)
   - name: attribution
-    after: [drive]   # beside the drive, the drive's two workers would share the one core it got
+    after: [drive_navigation]   # beside a drive, the drive's two workers would share the one core it got
     run: attribution --config configs/demo/attribution.yaml --runs '[{logs}/agents/*/seed*]' --out {report}/attribution
     done: ["{report}/attribution/attribution.md"]
   # 8. the report: tables, figures, the paper's claims against the measured numbers
