@@ -114,3 +114,28 @@ def test_rows_that_name_no_data_set_read_as_before(tmp_path):
     assert table.against[0][1]["kld"].name == "D_KL all: against DR(eye)VE"
     text = table1.markdown(table)
     assert text.splitlines()[4].startswith("| RMDN | 1.000 | ") and text.splitlines()[4].endswith("| n/a |")
+
+
+def test_the_claims_pool_every_data_set_then_speak_per_data_set(tmp_path):
+    """IB 0.3 below plain DR(eye)VE's KLD on DR(eye)VE, 0.2 above it on BDD-A (the same CC everywhere): pooled,
+    "IB best" is contradicted; on DR(eye)VE undecided (KLD supported, CC a tie), on BDD-A contradicted; DADA-2000
+    has no IB run, so nothing is measured there."""
+    from gazeattn.reports.report import gaze_claims
+
+    rows = {c.claim: c.row() for c in gaze_claims(table1.build(_runs(tmp_path)))}
+    assert list(rows) == ["IB best in Table I", "IB best in Table I on dreyeve", "IB best in Table I on bdda",
+                          "IB best in Table I on dada", "driving frames easier than traffic frames",
+                          *(f"driving frames easier than traffic frames on {d}" for d in ("dreyeve", "bdda", "dada"))]
+    assert rows["IB best in Table I"][1] == "contradicted"
+    assert "12 comparisons: 4 supported, 2 contradicted, 6 undecided" in rows["IB best in Table I"][2]
+    assert "against DR(eye)VE on dreyeve, DR(eye)VE on bdda, MLNet on bdda:" in rows["IB best in Table I"][2]
+    assert rows["IB best in Table I on dreyeve"][1] == "undecided at this size"
+    assert "4 comparisons: 2 supported, 0 contradicted, 2 undecided" in rows["IB best in Table I on dreyeve"][2]
+    assert rows["IB best in Table I on bdda"][1] == "contradicted"
+    assert rows["IB best in Table I on dada"][1] == "not measured here"
+    assert rows["driving frames easier than traffic frames on dada"][1] == "not measured here"
+    # one data set: the two claims alone, as before
+    _run(tmp_path / "one" / "ib", IB, "dreyeve", 1.0 + WIGGLE)
+    _run(tmp_path / "one" / "plain", PLAIN, "dreyeve", 1.3 + WIGGLE)
+    one = gaze_claims(table1.build([tmp_path / "one" / "ib", tmp_path / "one" / "plain"]))
+    assert [c.claim for c in one] == ["IB best in Table I", "driving frames easier than traffic frames"]

@@ -14,7 +14,7 @@ import math
 import os
 import platform
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import h5py
@@ -124,21 +124,48 @@ class ClaimEvidence:
 
 
 def gaze_claims(gaze: table1.Table1) -> list[ClaimEvidence]:
-    """Table I's claims: IB best (below on D_KL, above on CC, than every other model), driving frames easier."""
-    parts = [c for _, cells, _, _ in gaze.against for c in cells.values()]
-    models = ", ".join(name for name, *_ in gaze.against)
-    unscored = [str(r["model"]) for r, s in zip(gaze.rows, gaze.scores, strict=True) if s is None]
+    """Table I's claims: IB best (below on D_KL, above on CC, than every other model), driving frames easier.
+    Where Table I holds several test data sets, each claim pools every data set's comparisons, and a row per
+    data set follows it ("... on <data set>"): a model best on one data set need not be on another."""
+    datasets = list(dict.fromkeys([*gaze.against_data, *gaze.driving_data]))
+    pooled = _gaze_claims(gaze, None)
+    if len(datasets) < 2:
+        return pooled
+    per = [_gaze_claims(gaze, data) for data in datasets]
+    return [row for k, claim in enumerate(pooled)
+            for row in (claim, *(replace(rows[k], claim=f"{claim.claim} on {data or 'an unnamed data set'}")
+                                 for data, rows in zip(datasets, per, strict=True)))]
+
+
+def _gaze_claims(gaze: table1.Table1, dataset: str | None) -> list[ClaimEvidence]:
+    """Table I's two claims from the comparisons on one test data set (None: on every one)."""
+    def mine(data: str) -> bool:
+        return dataset is None or data == dataset
+
+    several = len({*gaze.against_data, *gaze.driving_data}) > 1  # then the evidence names each data set
+
+    def named(name: str, data: str) -> str:
+        return f"{name} on {data or 'an unnamed data set'}" if several else name
+
+    against = [(a, data) for a, data in zip(gaze.against, gaze.against_data, strict=True) if mine(data)]
+    parts = [c for (_, cells, _, _), _ in against for c in cells.values()]
+    models = ", ".join(named(name, data) for (name, *_), data in against)
+    unscored = [str(r["model"]) for r, s in zip(gaze.rows, gaze.scores, strict=True)
+                if s is None and mine(str(r["dataset"]))]
     best = ClaimEvidence(
         "IB best in Table I", tuple(parts),
         f"{gaze.reference} against {models}: D_KL below and CC above on all and on driving frames "
         "(intervals over test frames, one run per model)." if parts else
         f"no {gaze.reference} run with test_scores.npz and another model to compare", table1.cell,
         unmeasured=f"{', '.join(unscored)} (no test_scores.npz)" if unscored else "")
-    ib = next((cells for name, cells, _, _ in gaze.driving if name == gaze.reference), {})
+    ib = [(named(name, data), cells) for (name, cells, _, _), data in
+          zip(gaze.driving, gaze.driving_data, strict=True) if name == gaze.reference and mine(data)]
+    ib_parts = [c for _, cells in ib for c in cells.values()]
     easier = ClaimEvidence(
-        "driving frames easier than traffic frames", tuple(ib.values()),
-        f"{gaze.reference}: " + "; ".join(f"{k.upper()} driving − traffic {table1.cell(c)}" for k, c in ib.items())
-        + "." if ib else f"no {gaze.reference} run with both driving and traffic test frames", table1.cell)
+        "driving frames easier than traffic frames", tuple(ib_parts),
+        "; ".join(f"{name}: " + "; ".join(f"{k.upper()} driving − traffic {table1.cell(c)}" for k, c in cells.items())
+                  for name, cells in ib if cells)
+        + "." if ib_parts else f"no {gaze.reference} run with both driving and traffic test frames", table1.cell)
     return [best, easier]
 
 
