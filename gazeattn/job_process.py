@@ -16,7 +16,7 @@ import multiprocessing
 import os
 import resource
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 PRELOAD = ["gazeattn.fork_server_guard", "torch", "lightning.pytorch", "gazeattn.cli", "gazeattn.callbacks", "gazeattn.data.gaze_datamodule",
            "gazeattn.data.driving_datamodule", "gazeattn.data.driving_clips", "gazeattn.models", "gazeattn.tasks"]
@@ -117,11 +117,15 @@ class Job:
             return 0.0
 
 
-def run_job(argv: list[str], log: str | os.PathLike, env: Mapping[str, str]) -> tuple[int, float]:
+def run_job(argv: list[str], log: str | os.PathLike, env: Mapping[str, str],
+            started: Callable[[int], None] | None = None) -> tuple[int, float]:
     """Run `gazeattn <argv>` as a forked job with environment `env` (gazeattn.workers.job_env), its output appended
-    to `log`; (exit code, the CPU seconds of the job and its waited-for children; 0 if it died before saying)."""
+    to `log`; (exit code, the CPU seconds of the job and its waited-for children; 0 if it died before saying).
+    `started(pid)` is called once the job's process runs."""
     job = Job(argv, log, env)
     try:
+        if started is not None:
+            started(job.pid)
         code = job.wait()
     except BaseException:
         job.kill()

@@ -18,6 +18,11 @@ batches and widths.
 A killed pipeline leaves nothing a rerun trips on: every file is written to a temporary name and renamed
 (checkpoints too: gazeattn.checkpoints.AtomicCheckpointIO), and the temporaries of dead processes are removed
 at the start (`sweep_temporaries`). Each run's wall and CPU time go to `<logs>/pipeline/times.md`.
+
+Side by side (`--jobs`), each run is a process on its own share of the cores. A run that every other waits for
+gets every core when it starts alone; cores that fall idle while nothing else can start on them go to the run
+the rest waits for (`widen_target`), its process and its loader workers then running on them too: in the study,
+the attention maps started beside the last gaze fit and ran 207 s on one core of two while the other idled.
 """
 
 from __future__ import annotations
@@ -39,7 +44,7 @@ from gazeattn.job_process import run_job, start_server
 from gazeattn.launcher import Launcher, submit_and_wait
 from gazeattn.pipeline_lock import hold_roots
 from gazeattn.runs import DONE, LAST_CHECKPOINT, checkpoint_of
-from gazeattn.workers import available_cores, core_sets, job_env
+from gazeattn.workers import available_cores, core_sets, job_env, widen_affinity
 
 TIMES = "times.md"  # under <logs>/pipeline: each stage's wall and CPU time in the last `gazeattn demo`
 
@@ -58,6 +63,46 @@ class Job:
     cpu: float | None = 0.0  # CPU seconds of its processes and their children (None: a cluster job's, unknown)
     start: float | None = None
     end: float | None = None
+    pid: int | None = None  # its job process while one runs (a parallel local run)
+    widened: bool = False  # given cores that fell idle while it ran (`Pipeline.run`)
+
+    def started(self, pid: int) -> None:
+        """Its job process runs: cores it was given meanwhile apply to it too."""
+        self.pid = pid
+        if self.widened and self.cpus:
+            widen_affinity(pid, self.cpus)
+
+    def widen(self, cores: list[int]) -> None:
+        """Add `cores` to its cores: the running process (and everything below it) and its later ones."""
+        self.cpus = sorted({*(self.cpus or []), *cores})
+        self.widened = True
+        if self.pid is not None:
+            widen_affinity(self.pid, self.cpus)
+
+
+def widen_target(running: list[Job], waiting: list[Job]) -> Job | None:
+    """The running job that cores falling idle should go to: one that every waiting job waits for, directly or
+    through the stages it waits for (synth, prepare, the attention maps; with nothing waiting, the first running
+    job), so nothing could start on them before it ends; None if no such job."""
+    after: dict[str, set[str]] = {}
+    for job in (*running, *waiting):
+        after.setdefault(job.stage.name, set()).update(job.after)
+
+    def upstream(stage: str) -> set[str]:
+        seen, todo = set(), [stage]
+        while todo:
+            for s in after.get(todo.pop(), ()):
+                if s not in seen:
+                    seen.add(s)
+                    todo.append(s)
+        return seen
+
+    for job in running:
+        if job.cpus is None:
+            continue
+        if all(job.stage.name in upstream(w.stage.name) for w in waiting):
+            return job
+    return None
 
 
 @dataclass
@@ -128,7 +173,10 @@ class Pipeline:
             job.log.parent.mkdir(parents=True, exist_ok=True)
             with open(job.log, "a") as log:
                 log.write(f"$ gazeattn {shlex.join(argv)}\n")
-            code, cpu = run_job(argv, job.log, job_env(job.cpus, os.getpid(), self.threads))
+            try:
+                code, cpu = run_job(argv, job.log, job_env(job.cpus, os.getpid(), self.threads), job.started)
+            finally:
+                job.pid = None
             if job.cpu is not None:
                 job.cpu += cpu
         if code:
@@ -237,6 +285,17 @@ class Pipeline:
                     finished += 1
                     if future.exception() is not None:
                         failures.append(future.exception())
+                stages_left = {j.stage.name for j in waiting} | {j.stage.name for j in running.values()}
+                if free and free[0] is not None and not failures and running and \
+                        not any(not (j.after & stages_left) for j in waiting):
+                    # nothing can start on the idle cores: the run everything waits for gets them
+                    target = widen_target(list(running.values()), waiting)
+                    if target is not None:
+                        future = next(f for f, j in running.items() if j is target)
+                        held[future] += free
+                        target.widen([c for share in free for c in share])
+                        free = []
+                        print(f"[demo] {target.label}: now on cores {','.join(map(str, target.cpus))}", flush=True)
                 print(f"[demo] {finished}/{len(jobs)} runs finished, {len(running)} running, {len(waiting)} waiting",
                       flush=True)
         if failures:

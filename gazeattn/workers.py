@@ -66,6 +66,52 @@ def adopt_job_share() -> None:
         die_with_parent(int(parent))
 
 
+def process_tree(pid: int) -> list[int]:
+    """`pid` and every process below it (its loader workers, their children), read from /proc (Linux; elsewhere
+    `pid` alone)."""
+    children: dict[int, list[int]] = {}
+    try:
+        entries = os.listdir("/proc")
+    except OSError:
+        return [pid]
+    for entry in entries:
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                stat = f.read()
+        except OSError:  # ended meanwhile
+            continue
+        ppid = int(stat[stat.rindex(")") + 2:].split()[1])  # after "pid (comm) state": the parent's pid
+        children.setdefault(ppid, []).append(int(entry))
+    tree, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        tree.append(p)
+        todo.extend(children.get(p, []))
+    return tree
+
+
+def widen_affinity(pid: int, cpus: list[int]) -> int:
+    """Let process `pid`, every process below it and all their threads run on `cpus` (a running job given the
+    cores that fell idle); the processes they start later inherit it. The threads set (0 off Linux)."""
+    if not hasattr(os, "sched_setaffinity"):
+        return 0
+    done = 0
+    for p in process_tree(pid):
+        try:
+            threads = [int(t) for t in os.listdir(f"/proc/{p}/task")]
+        except OSError:
+            threads = [p]
+        for tid in threads:
+            try:
+                os.sched_setaffinity(tid, cpus)
+                done += 1
+            except OSError:  # ended meanwhile
+                pass
+    return done
+
+
 HUGE_PAGES_ENV = "THP_MEM_ALLOC_ENABLE"  # torch's: CPU tensors of 2 MB or more on transparent huge pages (Linux)
 
 

@@ -6,7 +6,7 @@ import pytest
 from config_helpers import ROOT
 
 from gazeattn.errors import GazeattnError
-from gazeattn.pipeline import Pipeline, Stage, demo
+from gazeattn.pipeline import Pipeline, Stage, demo, widen_target
 from gazeattn.runs import DONE
 
 
@@ -237,3 +237,47 @@ def test_a_run_in_this_process_and_a_job_process_report_their_cpu_time(tmp_path,
     pipe._report(job, lambda: (pipe.call(synth, job), "done")[1])  # a real `gazeattn` job process, forked
     assert time_module.process_time() - before < 0.2  # this process only waited
     assert job.cpu > 0.3 and "CPU s" in capsys.readouterr().out  # rendering 56 frames takes that, in the job
+
+
+def _study_jobs(tmp_path) -> dict[str, object]:
+    """The study's shape: synth, prepare, the intention fit and a baseline after prepare, the attention maps after
+    the intention fit, agents (foreach) after the maps, a table after the baseline only, the report after all."""
+    stages = [Stage("synth", run="s"), Stage("prepare", run="p", after=["synth"]),
+              Stage("intention", fit="f.yaml", after=["prepare"]), Stage("rmdn", fit="r.yaml", after=["prepare"]),
+              Stage("attention", run="a", after=["intention"]),
+              Stage("agents", fit="g.yaml", run_name="agents/{seed}", after=["attention"], foreach={"seed": [1, 2]}),
+              Stage("table", run="t", after=["rmdn"]), Stage("report", run="r")]
+    pipe = Pipeline(tmp_path, {"logs": str(tmp_path), "data": "D", "report": "R"}, cli=lambda argv: 0)
+    jobs = {job.label: job for job in pipe.jobs(stages)}
+    for job in jobs.values():
+        job.cpus = [0]
+    return jobs
+
+
+def test_idle_cores_go_to_the_run_everything_else_waits_for(tmp_path):
+    j = _study_jobs(tmp_path)
+    agents, report, table = [j["agents seed=1"], j["agents seed=2"]], j["report"], j["table"]
+    # the baseline ended: everything left waits for the maps (the agents directly, the report through them)
+    assert widen_target([j["attention"]], [*agents, report]) is j["attention"]
+    # the baseline still runs and a table waits for it alone: the maps are not what everything waits for
+    assert widen_target([j["rmdn"], j["attention"]], [*agents, table, report]) is None
+    assert widen_target([j["rmdn"], j["attention"]], [*agents, report]) is j["attention"]  # rmdn: the report only
+    # the synth, which everything waits for through prepare
+    rest = [job for label, job in j.items() if label != "synth"]
+    assert widen_target([j["synth"]], rest) is j["synth"]
+    # the last agent run of all, nothing waiting: it takes the cores
+    assert widen_target([agents[1]], []) is agents[1]
+    agents[1].cpus = None  # a cluster job: its cores are not ours
+    assert widen_target([agents[1]], []) is None
+
+
+def test_a_job_widened_before_its_process_starts_takes_the_cores_when_it_does(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr("gazeattn.pipeline.widen_affinity", lambda pid, cpus: calls.append((pid, cpus)))
+    job = _study_jobs(tmp_path)["attention"]
+    job.widen([1])
+    assert job.cpus == [0, 1] and calls == []  # no process yet
+    job.started(4321)
+    assert calls == [(4321, [0, 1])]
+    job.widen([3])
+    assert job.cpus == [0, 1, 3] and calls[-1] == (4321, [0, 1, 3])

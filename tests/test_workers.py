@@ -29,3 +29,31 @@ def test_huge_pages_are_asked_of_torch_unless_the_environment_says(monkeypatch):
     monkeypatch.setenv(workers.HUGE_PAGES_ENV, "0")  # a user who turned them off keeps them off
     workers.use_huge_pages()
     assert os.environ[workers.HUGE_PAGES_ENV] == "0"
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity") or len(os.sched_getaffinity(0)) < 2,
+                    reason="needs Linux affinity and 2 cores")
+def test_widen_affinity_reaches_every_process_and_thread_below_a_job():
+    """A job on core 0 whose process has a thread and a child: widened to two cores, all three run on both."""
+    import subprocess
+    import sys
+    import time
+
+    cores = sorted(os.sched_getaffinity(0))[:2]
+    code = (f"import os, subprocess, sys, threading, time; os.sched_setaffinity(0, [{cores[0]}]);"
+            "threading.Thread(target=time.sleep, args=(30,), daemon=True).start();"
+            "c = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(30)']);"
+            "print(c.pid, flush=True); time.sleep(30)")
+    parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        child = int(parent.stdout.readline())
+        time.sleep(0.2)
+        assert os.sched_getaffinity(child) == {cores[0]} and workers.process_tree(parent.pid) == [parent.pid, child]
+        assert workers.widen_affinity(parent.pid, cores) == 3  # the parent's two threads and its child
+        assert os.sched_getaffinity(parent.pid) == os.sched_getaffinity(child) == set(cores)
+        thread = max(int(t) for t in os.listdir(f"/proc/{parent.pid}/task"))
+        assert os.sched_getaffinity(thread) == set(cores)
+    finally:
+        parent.kill()
+        parent.wait()
+    assert workers.widen_affinity(parent.pid, cores) == 0  # ended: nothing to set, no error
