@@ -224,10 +224,10 @@ def test_report_adds_table3_its_figure_and_the_closed_loop_claims(tmp_path):
     assert "blind drives: success 0% ± 0 over 1 seed(s), 1 episodes" in text and "turns completed 0 of 1." in text
     assert "raw drives: success 75% ± 35 over 2 seed(s), 4 episodes; route completion 85%; driving score 0.85." in text
     assert "The bounds: the expert succeeds in 100% of its episodes, the image-blind agent in 0%" in text
-    # dual: 0% and 50% against raw's 100% and 50%, two episodes a seed: -50 points, but the interval reaches +25
-    assert ("dual vs raw in closed loop: success 25% vs 75% (-50 [-100, +25] points), better than raw: undecided at "
+    # dual: 0% and 50% against raw's 100% and 50%, two episodes a seed: -50 points, but the interval (the same two episodes drawn for both) reaches 0
+    assert ("dual vs raw in closed loop: success 25% vs 75% (-50 [-100, +0] points), better than raw: undecided at "
             "this size; driving score -0.47 [") in text
-    assert "| dual | 2 | 4 | 25 [0, 75] | 0.38 [" in text and "| expert | 1 | 1 | 100 [100, 100] |" in text
+    assert "| dual | 2 | 4 | 25 [0, 100] | 0.38 [" in text and "| expert | 1 | 1 | 100 [100, 100] |" in text
     # offline dual is best (MAE 0.0165 vs 0.0215), closed loop raw: the offline best is not the best driver
     assert ("Offline order (test MAE, best first): dual, raw; closed-loop order (success, then driving score): "
             "raw, dual. These are orders of the means, not verdicts") in text

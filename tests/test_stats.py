@@ -315,8 +315,65 @@ def test_compare_one_run_each_is_over_items():
     two = compare("dual vs raw", [[v] * 3 for v in DUAL], [[v] * 3 for v in RAW])
     assert (two.level, two.n_a, two.unit) == ("two-level", 5, "seeds")
     assert compare("dual vs raw", DUAL, RAW).level == "seeds"
-    with pytest.raises(GazeattnError, match="paired: only for one run per group"):
+    with pytest.raises(GazeattnError, match="paired: needs per-seed items"):
         compare("x", DUAL, RAW, paired=True)
+
+
+def test_paired_seeds_draw_the_same_items_for_both_groups():
+    """Every seed of both groups drove the same 24 episodes, a = b + 10 on each (a route is as hard for both):
+    drawn together, the episodes' spread cancels and the interval is exactly +10; drawn apart, it does not."""
+    rng = np.random.default_rng(3)
+    episodes = rng.choice([0.0, 100.0], size=24)  # which routes succeed: the same for every seed here
+    b = [episodes.copy() for _ in range(5)]
+    a = [e + 10.0 for e in b]
+    paired = difference_interval(a, b, paired=True, n_resamples=2000)
+    assert (paired.diff, paired.low, paired.high) == pytest.approx((10.0, 10.0, 10.0))
+    apart = difference_interval(a, b, n_resamples=2000)
+    assert apart.diff == pytest.approx(10.0) and apart.high - apart.low > 20.0
+    c = compare("dual vs raw", a, b, claim="above", higher_is_better=True, paired=True, items="episodes")
+    assert (c.level, c.n_a, c.verdict) == ("two-level paired", 5, "supported")
+    # seeds that differ (a seed level) keep their spread: seed k of a adds 4k, so the interval is the seeds'
+    spread = [e + 4.0 * k for k, e in enumerate(a)]
+    d = difference_interval(spread, b, paired=True, n_resamples=4000)
+    assert d.diff == pytest.approx(18.0) and 10.0 <= d.low < 14.0 and 22.0 < d.high <= 26.0
+    with pytest.raises(GazeattnError, match="a has seeds of \\[23, 24\\] items, expected 24"):
+        difference_interval([a[0], a[1][:-1]], b, paired=True)
+    with pytest.raises(GazeattnError, match="b has seeds of \\[23\\] items, expected 24"):
+        difference_interval(a, [e[:-1] for e in b], paired=True)
+
+
+def test_the_crossed_bootstrap_is_the_seeds_bootstrap_at_one_item_and_unbiased():
+    from gazeattn.stats.bootstrap import crossed_means
+
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(1.0, 0.3, size=(5, 1)), rng.normal(0.0, 0.3, size=(4, 1))
+    boot_a, boot_b = crossed_means(a, b, n_resamples=20_000, rng=np.random.default_rng(1))
+    # one item: only the seeds are drawn, so each resample is a mean of 5 (4) drawn seed values
+    assert set(np.round(boot_a * 5, 9)) <= {round(x, 9) for x in _sums_of(a[:, 0], 5)}
+    assert boot_a.std() == pytest.approx(a.std() / np.sqrt(5), rel=0.03)
+    big_a, big_b = rng.normal(2.0, 1.0, size=(6, 30)), rng.normal(1.0, 1.0, size=(3, 30))
+    boot_a, boot_b = crossed_means(big_a, big_b, n_resamples=20_000, rng=np.random.default_rng(2))
+    assert boot_a.mean() == pytest.approx(big_a.mean(), abs=0.01) and boot_b.mean() == pytest.approx(big_b.mean(), abs=0.01)
+
+
+def test_a_groups_seeds_on_the_same_items_draw_them_once_for_all_seeds():
+    """Three seeds that won the same 4 of 8 episodes: drawn apart, each seed's 8 look like 8 new episodes (24 in
+    all); drawn once for all seeds, they are 8: 12.5 x Binomial(8, 1/2), percentiles 1 and 7."""
+    seeds = [np.array([100.0] * 4 + [0.0] * 4)] * 3
+    crossed = group_mean_interval(seeds, paired=True)
+    assert crossed.value == 50.0 and (crossed.low, crossed.high) == pytest.approx((12.5, 87.5))
+    apart = group_mean_interval(seeds)
+    assert 25.0 < apart.low < 40.0 and 60.0 < apart.high < 75.0
+    assert group_mean_interval(seeds[:1], paired=True) == group_mean_interval(seeds[:1])  # one seed: its items
+    with pytest.raises(GazeattnError, match="values has seeds of \\[7, 8\\] items, expected 8"):
+        group_mean_interval([seeds[0], seeds[0][:-1]], paired=True)
+
+
+def _sums_of(values: np.ndarray, k: int) -> set[float]:
+    """Every sum of k values drawn with replacement from `values`."""
+    import itertools
+
+    return {float(sum(c)) for c in itertools.combinations_with_replacement(values, k)}
 
 
 def test_comparison_seeds_to_decide_reads_its_own_claim():

@@ -76,35 +76,48 @@ def test_the_experts_row_is_what_run_episode_measured(tmp_path, capsys):
     assert main(["table3", f"--episodes=[{tmp_path / 'none'}]"]) == 2
 
 
-def _agent_lines(agent, successes):
-    """Four straight episodes per seed; seed k succeeds in successes[k] of them (completion 100 or 50)."""
-    return [line(agent, seed, "straight", "training", i < n, 100.0 if i < n else 50.0, 100.0)
-            for seed, n in enumerate(successes, 1) for i in range(4)]
+def _agent_lines(agent, successes, episodes=4, first=0):
+    """`episodes` straight episodes per seed (pairs first, first + 1, ...); seed k succeeds in the first successes[k]
+    of them (completion 100 or 50)."""
+    return [line(agent, seed, "straight", "training", i < n, 100.0 if i < n else 50.0, 100.0) | {"pair": first + i}
+            for seed, n in enumerate(successes, 1) for i in range(episodes)]
 
 
 def test_intervals_and_each_agent_against_raw(tmp_path):
-    # raw succeeds in 2 of 4 episodes per seed; hard in all (a clear win), dual in none (a clear loss), soft as raw
-    lines = [*_agent_lines("raw", (2, 2, 2)), *_agent_lines("hard", (4, 4, 4)), *_agent_lines("dual", (0, 0, 0)),
-             *_agent_lines("soft", (2, 2, 2)), line("expert", None, "straight", "training", True, 100.0, 100.0)]
+    # 8 episodes a seed, the same 8 for every agent: raw succeeds in the first 4 in each seed; hard in all (a clear
+    # win), dual in none (a clear loss), soft in raw's 4 (a tie)
+    lines = [*_agent_lines("raw", (4, 4, 4), 8), *_agent_lines("hard", (8, 8, 8), 8),
+             *_agent_lines("dual", (0, 0, 0), 8), *_agent_lines("soft", (4, 4, 4), 8),
+             line("expert", None, "straight", "training", True, 100.0, 100.0)]
     estimates = intervals(lines)
     assert estimates["hard"]["success_rate"] == Estimate(100.0, 100.0, 100.0)
     raw = estimates["raw"]["success_rate"]
-    # the seeds are alike: only the episodes, resampled within each seed, move raw's mean: 50 +- ~28
-    assert raw.value == 50.0 and 15.0 < raw.low < 35.0 and 65.0 < raw.high < 85.0
+    # the seeds are alike and drove the same 8 episodes: the episodes, drawn once for all seeds, move raw's mean:
+    # 12.5 x Binomial(8, 1/2), whose 2.5th and 97.5th percentiles are 1 and 7
+    assert raw.value == 50.0 and (raw.low, raw.high) == pytest.approx((12.5, 87.5))
     assert estimates["expert"]["driving_score"] == Estimate(1.0, 1.0, 1.0)  # one seed, one episode
     versus = comparisons(lines)
     assert set(versus) == {"hard", "dual", "soft"}  # the expert is a bound, raw the reference
     win, loss, tie = (versus[a]["success_rate"] for a in ("hard", "dual", "soft"))
-    assert (win.diff, win.verdict, win.prob_improvement) == (50.0, "supported", 1.0)
+    # paired: each resample draws the same 8 episodes for both sides; raw's successes among 8 draws of its 8
+    # episodes are Binomial(8, 1/2), whose 97.5th percentile is 7: hard's lead is at least 100 - 87.5 points
+    assert (win.diff, win.verdict, win.prob_improvement) == (50.0, "supported", 1.0) and win.low == pytest.approx(12.5)
     assert (loss.diff, loss.verdict, loss.prob_improvement) == (-50.0, "contradicted", 0.0)
+    assert loss.high == pytest.approx(-12.5)
+    # soft won and lost raw's episodes exactly: drawn together they never differ
     assert (tie.diff, tie.verdict, tie.prob_improvement) == (0.0, "undecided at this size", 0.5)
-    assert tie.low < 0 < tie.high and win.level == "two-level"
+    assert tie.low == pytest.approx(0.0, abs=1e-9) and tie.high == pytest.approx(0.0, abs=1e-9)
+    assert win.level == "two-level paired"
     # driving score: completion 1 on success, 0.5 on failure; raw 0.75, hard 1.0
     assert versus["hard"]["driving_score"].diff == pytest.approx(0.25)
     text = write_table(lines, tmp_path / "t3.md")
-    assert "| hard | 3 | 12 | 100 [100, 100] | 1.00 [1.00, 1.00] | +50 [" in text
-    assert "| dual | 3 | 12 | 0 [0, 0] | 0.50 [0.50, 0.50] | -50 [" in text and "| 0.00 | contradicted |" in text
-    assert "| soft | 3 | 12 | 50 [" in text and "| 0.50 | undecided at this size |" in text
+    assert "| hard | 3 | 24 | 100 [100, 100] | 1.00 [1.00, 1.00] | +50 [+12, +88] |" in text
+    assert "| soft | 3 | 24 | 50 [12, 88] | 0.75 [0.56, 0.94] | +0 [+0, +0] | 0.50 | undecided at this size |" in text
+    assert "| dual | 3 | 24 | 0 [0, 0] | 0.50 [0.50, 0.50] | -50 [" in text and "| 0.00 | contradicted |" in text
+    assert "| soft | 3 | 24 | 50 [" in text and "| 0.50 | undecided at this size |" in text
+    # the same agents on other episodes than raw's: drawn apart, the two-level interval of each side
+    apart = comparisons([*_agent_lines("raw", (4, 4, 4), 8), *_agent_lines("hard", (8, 8, 8), 8, first=8)])
+    assert apart["hard"]["success_rate"].level == "two-level" and apart["hard"]["success_rate"].low > 12.5
     assert "| expert | 1 | 1 | 100 [100, 100] | 1.00 [1.00, 1.00] | — | — | — |" in text
     with open(tmp_path / "t3.csv", newline="") as f:
         rows = {r["agent"]: r for r in csv.DictReader(f)}

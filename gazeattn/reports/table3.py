@@ -11,7 +11,13 @@ A third table gives each agent's success rate and driving score with a 95% inter
 two-level: seeds, then each seed's episodes; an agent of one seed, as the expert and the blind agent: its
 episodes alone), and each trained agent against raw: the difference in points (success) and in score, its
 interval, the probability of improvement over seeds and the verdict on "better than raw" (claim "above",
-higher is better). The expert and the image-blind agent are the bounds, not compared.
+higher is better). Where every seed of both drove the same episodes (one drive of one suite), the comparison
+draws each episode for both sides together (paired: a route hard for both counts on both sides alike; on the
+session-8 study's 120 episodes a side it narrowed the success intervals by about a fifth); otherwise apart.
+An agent's own interval draws its episodes once for all its seeds where they drove the same ones (crossed: a
+seed's 24 episodes are the same 24 routes as another's, not 24 new ones), which widens it where the routes,
+more than the seeds, decide success.
+The expert and the image-blind agent are the bounds, not compared.
 
 Last, why they fail (gazeattn.reports.failures): each agent's episodes by how they ended, and its failed episodes
 by the command being followed at the end.
@@ -36,8 +42,8 @@ from gazeattn.stats import Comparison, Estimate, compare, group_mean_interval
 from gazeattn.synthetic.goals import TASKS
 from gazeattn.synthetic.infractions import INFRACTIONS
 
-__all__ = ["collect", "cells_of", "summarise", "episode_items", "intervals", "comparisons", "markdown", "write_table",
-           "table3"]
+__all__ = ["collect", "cells_of", "summarise", "episode_items", "same_episodes", "intervals", "comparisons", "markdown",
+           "write_table", "table3"]
 
 ORDER = ("expert", *(a for a in AGENT_ORDER if not a.startswith("blind")))  # then others by name, then blind
 CONDITION_ORDER = ("training", "new_weather", "new_town", "new_town_weather")
@@ -122,21 +128,37 @@ def summarise(lines: Sequence[Mapping]) -> list[dict[str, object]]:
     return table
 
 
-def episode_items(lines: Sequence[Mapping], agent: str, metric: str) -> list[np.ndarray]:
-    """An agent's per-episode values of `metric` (success_rate: 0 or 100; driving_score), one array per seed."""
-    value = dict((m, f) for m, _, f in EPISODE_METRICS)[metric]
-    seeds: dict[object, list[float]] = {}
+def _per_seed(lines: Sequence[Mapping], agent: str, value) -> list[list]:
+    seeds: dict[object, list] = {}
     for r in lines:
         if r["agent"] == agent:
             seeds.setdefault(r.get("agent_seed"), []).append(value(r))
-    return [np.array(seeds[s]) for s in sorted(seeds, key=lambda s: (s is None, str(s)))]
+    return [seeds[s] for s in sorted(seeds, key=lambda s: (s is None, str(s)))]
+
+
+def episode_items(lines: Sequence[Mapping], agent: str, metric: str) -> list[np.ndarray]:
+    """An agent's per-episode values of `metric` (success_rate: 0 or 100; driving_score), one array per seed."""
+    value = dict((m, f) for m, _, f in EPISODE_METRICS)[metric]
+    return [np.array(v) for v in _per_seed(lines, agent, value)]
+
+
+def same_episodes(lines: Sequence[Mapping], a: str, b: str) -> bool:
+    """Whether every seed of agents a and b drove the same episodes (task, condition, pair) in the same order: then
+    their comparison draws each episode for both sides together (`compare(..., paired=True)`)."""
+    keys = _per_seed(lines, a, _episode_key) + _per_seed(lines, b, _episode_key)
+    return bool(keys) and all(k == keys[0] for k in keys)
+
+
+def _episode_key(r: Mapping) -> tuple:
+    return r.get("task"), r.get("condition"), r.get("pair")
 
 
 def intervals(lines: Sequence[Mapping]) -> dict[str, dict[str, Estimate]]:
-    """Per agent, the mean of each of EPISODE_METRICS over seeds with its 95% interval (two-level, or the episodes
-    of a one-seed agent alone)."""
+    """Per agent, the mean of each of EPISODE_METRICS over seeds with its 95% interval (two-level, crossed where its
+    seeds drove the same episodes; or the episodes of a one-seed agent alone)."""
     agents = sorted({str(r["agent"]) for r in lines}, key=_agent_rank)
-    return {a: {m: group_mean_interval(episode_items(lines, a, m)) for m, _, _ in EPISODE_METRICS} for a in agents}
+    return {a: {m: group_mean_interval(episode_items(lines, a, m), paired=same_episodes(lines, a, a))
+                for m, _, _ in EPISODE_METRICS} for a in agents}
 
 
 def comparisons(lines: Sequence[Mapping]) -> dict[str, dict[str, Comparison | str]]:
@@ -150,13 +172,14 @@ def comparisons(lines: Sequence[Mapping]) -> dict[str, dict[str, Comparison | st
         if agent == REFERENCE or agent in BOUNDS:
             continue
         out[agent] = {}
+        paired = same_episodes(lines, agent, REFERENCE)
         for metric, _, _ in EPISODE_METRICS:
             a, b = episode_items(lines, agent, metric), episode_items(lines, REFERENCE, metric)
             if (len(a) == 1) != (len(b) == 1):
                 out[agent][metric] = f"no interval: {len(a)} seed(s) of {agent}, {len(b)} of raw"
                 continue
             out[agent][metric] = compare(f"{agent} vs raw {metric}", a, b, claim="above", higher_is_better=True,
-                                         items="episodes")
+                                         paired=paired, items="episodes")
     return out
 
 
@@ -219,6 +242,8 @@ INTERVAL_NOTE = (
     "then each seed's episodes; a one-seed agent: its episodes alone, which hold no seed-to-seed spread), and each "
     "trained agent against raw: the difference of means and its interval, P(improvement) over seeds (over episodes "
     "where each side has one seed), and the verdict on \"better than raw\" (gazeattn.stats.verdicts, claim above). "
+    "Where every seed of both drove the same episodes, each resample draws the episodes once for both sides "
+    "(paired: a route hard for both counts on both alike). "
     "The expert and the image-blind agent are the bounds, not compared."
 )
 

@@ -17,6 +17,12 @@ per-seed scalars. Any bootstrap is narrow at few seeds: at 5 seeds per group of 
 percentile interval of a difference is about 0.74 times Welch's t interval and covers about 87%, not 95%
 (300 simulated pairs), so a verdict at that size leans towards deciding.
 
+Where every seed of both groups scored the same items in the same order (each agent's seeds drove the same
+episodes of one suite), `difference_interval(..., paired=True)` takes the crossed two-level bootstrap: each
+group's seeds are resampled with replacement as before, but the items once per resample, the same draw for
+every seed of both groups, so an item's difficulty (a hard route, a new town) counts on both sides alike
+instead of as noise of each. It is exact (no normal limit); the items are few (episodes).
+
 One run per group (a single seed each, e.g. the demo's one run of each gaze model) has no seed level:
 `item_mean_interval` and `item_difference_interval` resample its items alone, so their intervals hold the
 items' noise only, not the seeds'. With `paired` the two runs scored the same items (the same test frames):
@@ -46,6 +52,7 @@ __all__ = [
     "mean_interval",
     "difference_interval",
     "two_level_means",
+    "crossed_means",
     "item_mean_interval",
     "item_difference_interval",
     "group_mean_interval",
@@ -176,20 +183,58 @@ def mean_interval(
     return Estimate(float(scalars.mean()), *_scipy_interval((scalars,), _mean, confidence, n_resamples, method, seed))
 
 
+def _counts(draws: int, n: int, rng: np.random.Generator) -> np.ndarray:
+    """(draws, n): how often each of n things is drawn in a resample of n with replacement (whole numbers, so
+    sums over them are exact where the values are)."""
+    counts = np.zeros((draws, n))
+    np.add.at(counts, (np.repeat(np.arange(draws), n), rng.integers(0, n, size=draws * n)), 1.0)
+    return counts
+
+
+def crossed_means(*groups: np.ndarray, n_resamples: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    """(n_resamples,) means of each group (S_g, N), seeds x the same N items: each group's seeds with
+    replacement, the items once per resample for every group (the crossed two-level bootstrap)."""
+    n = groups[0].shape[1]
+    means = tuple(np.empty(n_resamples) for _ in groups)
+    rows = max(1, _CHUNK // max(n, *(len(g) for g in groups)))
+    for start in range(0, n_resamples, rows):
+        stop = min(start + rows, n_resamples)
+        items = _counts(stop - start, n, rng)
+        for group, out in zip(groups, means, strict=True):
+            picks = _counts(stop - start, len(group), rng)
+            out[start:stop] = np.einsum("rs,sn,rn->r", picks, group, items) / (len(group) * n)
+    return means
+
+
+def _aligned(seeds: list[np.ndarray], name: str, n: int) -> np.ndarray:
+    if any(s.size != n for s in seeds):
+        raise GazeattnError(f"paired: every seed of a and b must score the same items; {name} has seeds of "
+                            f"{sorted({s.size for s in seeds})} items, expected {n}")
+    return np.stack(seeds)
+
+
 def difference_interval(
-    a: Runs, b: Runs, *, confidence: float = 0.95, n_resamples: int = 10_000, method: str = "percentile",
-    seed: int = 0, exact_items: int = EXACT_ITEMS,
+    a: Runs, b: Runs, *, paired: bool = False, confidence: float = 0.95, n_resamples: int = 10_000,
+    method: str = "percentile", seed: int = 0, exact_items: int = EXACT_ITEMS,
 ) -> DifferenceInterval:
-    """Interval of mean(a) - mean(b) and of its ratio to mean(b), over independent groups of seeds."""
+    """Interval of mean(a) - mean(b) and of its ratio to mean(b), over independent groups of seeds; `paired`
+    (per-seed items): item i of every seed of both is the same item, drawn together (crossed bootstrap)."""
     hierarchical = is_hierarchical(a, "a")
     if is_hierarchical(b, "b") != hierarchical:
         raise GazeattnError("a and b must both be per-seed scalars or both per-seed arrays of items")
+    if paired and not hierarchical:
+        raise GazeattnError("paired: needs per-seed items (per-seed scalars of two groups are never paired)")
     check_options(confidence, n_resamples, method, hierarchical)
     if hierarchical:
         seeds_a, seeds_b = seed_items(a, "a"), seed_items(b, "b")
         rng = np.random.default_rng(seed)
-        boot_a = two_level_means(seeds_a, n_resamples, rng, exact_items)
-        boot_b = two_level_means(seeds_b, n_resamples, rng, exact_items)
+        if paired:
+            n = seeds_a[0].size
+            boot_a, boot_b = crossed_means(_aligned(seeds_a, "a", n), _aligned(seeds_b, "b", n),
+                                           n_resamples=n_resamples, rng=rng)
+        else:
+            boot_a = two_level_means(seeds_a, n_resamples, rng, exact_items)
+            boot_b = two_level_means(seeds_b, n_resamples, rng, exact_items)
         positive = all((s >= 0).all() and s.mean() > 0 for s in seeds_b) and bool((boot_b > 0).all())
         mean_a, mean_b = np.mean([s.mean() for s in seeds_a]), np.mean([s.mean() for s in seeds_b])
         low, high = percentile_interval(boot_a - boot_b, confidence)
@@ -274,10 +319,20 @@ def item_difference_interval(
 
 
 def group_mean_interval(
-    values: Runs, *, confidence: float = 0.95, n_resamples: int = 10_000, seed: int = 0, exact_items: int = EXACT_ITEMS,
+    values: Runs, *, paired: bool = False, confidence: float = 0.95, n_resamples: int = 10_000, seed: int = 0,
+    exact_items: int = EXACT_ITEMS,
 ) -> Estimate:
-    """`mean_interval` (percentile) of a group of seeds, or `item_mean_interval` where the group is one run's items."""
+    """`mean_interval` (percentile) of a group of seeds, or `item_mean_interval` where the group is one run's items;
+    `paired` (per-seed items): every seed scored the same items, in the same order, so the items are drawn once per
+    resample for all seeds (crossed): a seed's items are not new draws of the items."""
     options = {"confidence": confidence, "n_resamples": n_resamples, "seed": seed, "exact_items": exact_items}
-    if is_hierarchical(values, "values") and len(values) == 1:
+    hierarchical = is_hierarchical(values, "values")
+    if hierarchical and len(values) == 1:
         return item_mean_interval(values[0], **options)
+    if paired and hierarchical:
+        check_options(confidence, n_resamples, "percentile", hierarchical=True)
+        seeds = seed_items(values, "values")
+        (resampled,) = crossed_means(_aligned(seeds, "values", seeds[0].size), n_resamples=n_resamples,
+                                     rng=np.random.default_rng(seed))
+        return Estimate(float(np.mean([s.mean() for s in seeds])), *percentile_interval(resampled, confidence))
     return mean_interval(values, **options)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from gazeattn.errors import GazeattnError
 from gazeattn.stats.bootstrap import EXACT_ITEMS, difference_interval, item_difference_interval
 from gazeattn.stats.improvement import item_improvement, probability_of_improvement
 from gazeattn.stats.samples import Runs, is_hierarchical, seed_means
@@ -22,15 +21,18 @@ from gazeattn.stats.verdicts import MARGIN_CLAIMS, Claim, seeds_needed, seeds_to
 
 __all__ = ["Comparison", "compare", "LEVELS"]
 
-LEVELS = ("seeds", "two-level", "items")  # per-seed scalars; seeds then their items; one run's items alone
+LEVELS = ("seeds", "two-level", "two-level paired", "items")  # per-seed scalars; seeds then their items (paired:
+# the same items for every seed of both groups, drawn together); one run's items alone
 
 
 def _signed(value: float, relative: bool, digits: int, decimals: int | None = None) -> str:
     if math.isnan(value):
         return "n/a"
     if relative:
-        return f"{100 * value:+.{digits}f}%"
-    return f"{value:+.{decimals}f}" if decimals is not None else f"{value:+.{digits + 2}g}"
+        text = f"{100 * value:+.{digits}f}%"
+    else:
+        text = f"{value:+.{decimals}f}" if decimals is not None else f"{value:+.{digits + 2}g}"
+    return "+" + text[1:] if text.startswith("-") and float(text.rstrip("%")) == 0 else text  # rounding noise: "+0"
 
 
 @dataclass(frozen=True)
@@ -92,7 +94,8 @@ def compare(
     method: str = "percentile", seed: int = 0, exact_items: int = EXACT_ITEMS,
 ) -> Comparison:
     """Compare groups a and b (per-seed scalars, per-seed items, or one run's items each) and judge `claim` about
-    a - b; `paired` (one run each only): the runs scored the same items; `items` names them (e.g. "test frames")."""
+    a - b; `paired`: the runs (one each) or every seed of both scored the same items, in the same order;
+    `items` names them (e.g. "test frames")."""
     options = {"confidence": confidence, "n_resamples": n_resamples, "seed": seed, "exact_items": exact_items}
     if _one_run_each(a, b):
         (x,), (y,) = a, b
@@ -100,11 +103,9 @@ def compare(
         poi = item_improvement(x, y, paired=paired, higher_is_better=higher_is_better)
         level, n_a, n_b, unit = "items", len(x), len(y), items
     else:
-        if paired:
-            raise GazeattnError("paired: only for one run per group (runs of seeds are independent)")
-        d = difference_interval(a, b, method=method, **options)
+        d = difference_interval(a, b, paired=paired, method=method, **options)
         poi = probability_of_improvement(seed_means(a, "a"), seed_means(b, "b"), higher_is_better=higher_is_better)
-        level = "two-level" if is_hierarchical(a, "a") else "seeds"
+        level = ("two-level paired" if paired else "two-level") if is_hierarchical(a, "a") else "seeds"
         n_a, n_b, unit = d.n_a, d.n_b, "seeds"
     interval = (d.rel_low, d.rel_high) if claim in MARGIN_CLAIMS else (d.low, d.high)
     return Comparison(
