@@ -12,11 +12,11 @@ two-level: seeds, then each seed's episodes; an agent of one seed, as the expert
 episodes alone), and each trained agent against raw: the difference in points (success) and in score, its
 interval, the probability of improvement over seeds and the verdict on "better than raw" (claim "above",
 higher is better). Where every seed of both drove the same episodes (one drive of one suite), the comparison
-draws each episode for both sides together (paired: a route hard for both counts on both sides alike; on the
-session-8 study's 120 episodes a side it narrowed the success intervals by about a fifth); otherwise apart.
-An agent's own interval draws its episodes once for all its seeds where they drove the same ones (crossed: a
-seed's 24 episodes are the same 24 routes as another's, not 24 new ones), which widens it where the routes,
-more than the seeds, decide success.
+draws each episode for both sides together (paired: a route hard for both counts on both sides alike), once
+for all seeds (crossed: a seed's 24 episodes are the same 24 routes as another's, not 24 new ones); otherwise
+apart. An agent's own interval draws its episodes once for all its seeds likewise. On the session-8 study's
+drive the crossed intervals against raw came out about as wide as drawing apart (a little wider), the agents'
+own wider: the routes, not only the seeds, bound what the suite can tell (docs/driving.md).
 The expert and the image-blind agent are the bounds, not compared.
 
 Last, why they fail (gazeattn.reports.failures): each agent's episodes by how they ended, and its failed episodes
