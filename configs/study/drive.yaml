@@ -4,8 +4,9 @@
 # The two short tasks (straight, one_turn) in CoRL2017's four conditions, 3 episodes a cell: 24 episodes per seed,
 # 120 per agent over its 5 seeds (768 in all, about 12 minutes on 2 cores with 2 workers, scaled from the demo's
 # 136 in ~2 minutes). With 120 episodes on each side the binomial part of a success rate's difference to raw is
-# about ±13 points (95%, at 50% success); the seeds' spread adds to it, and the report's interval (two-level:
-# seeds, then episodes) says how much. Each agent's first episode goes to videos/ as MP4.
+# about ±13 points (95%, at 50% success); the seeds' spread adds to it, and the report's interval (seeds, and the
+# 24 episodes drawn once for every seed of both sides: the same routes) says how much. Each agent's first
+# episode goes to videos/ as MP4.
 agents: [expert, blind, "lightning_logs/study/agents/files240/*/seed*"]
 gaze: lightning_logs/study/gaze/intention     # its model gives hard, soft and dual their maps, online
 corl2017: data/study/corl2017                 # the blind agent's per-command means (SeqTrain)
