@@ -19,6 +19,12 @@ drive the crossed intervals against raw came out about as wide as drawing apart 
 own wider: the routes, not only the seeds, bound what the suite can tell (docs/driving.md).
 The expert and the image-blind agent are the bounds, not compared.
 
+Then what a design would take (gazeattn.stats.design): for each trained agent against raw whose seeds all drove
+the same episodes, the variance components of the success difference (seeds, episodes, residual), the half-width
+of the interval above, and from the components the seeds per agent that would bring that interval (the crossed
+bootstrap's) to TARGET points at this many episodes per seed and at 2x and 4x as many, and the half-width of the
+components' own normal interval (narrower: the bootstrap counts the residual about three times).
+
 Last, why they fail (gazeattn.reports.failures): each agent's episodes by how they ended, and its failed episodes
 by the command being followed at the end.
 """
@@ -39,11 +45,12 @@ from gazeattn.io import atomic_path
 from gazeattn.reports.failures import FAILURE_NOTE, failure_markdown
 from gazeattn.reports.table2 import AGENT_ORDER, REFERENCE
 from gazeattn.stats import Comparison, Estimate, compare, group_mean_interval
+from gazeattn.stats.design import crossed_difference, seeds_for
 from gazeattn.synthetic.goals import TASKS
 from gazeattn.synthetic.infractions import INFRACTIONS
 
 __all__ = ["collect", "cells_of", "summarise", "episode_items", "same_episodes", "intervals", "comparisons", "markdown",
-           "write_table", "table3"]
+           "design_markdown", "write_table", "table3"]
 
 ORDER = ("expert", *(a for a in AGENT_ORDER if not a.startswith("blind")))  # then others by name, then blind
 CONDITION_ORDER = ("training", "new_weather", "new_town", "new_town_weather")
@@ -52,6 +59,13 @@ BOUNDS = ("expert", "blind")  # not agents under test: never compared with raw
 # the metrics with intervals: (name, label, the episode's value)
 EPISODE_METRICS = (("success_rate", "success (%)", lambda r: 100.0 * float(r["success"])),
                    ("driving_score", "driving score", driving_score))
+TARGET = 15.0  # points: the success interval against raw that a ranking of the agents needs (#21)
+DESIGN_NOTE = (f"What would narrow the success interval against raw to ±{TARGET:.0f} points (gazeattn.stats.design: "
+               "the variance components of each comparison's seeds x episodes, method of moments, and the crossed "
+               "bootstrap's variance worked out from them; a normal projection of how the design scales if they "
+               "hold): the seed part falls with seeds alone, the episode and residual parts with episodes too. The "
+               "last column is the components' own normal interval, narrower because the bootstrap counts the "
+               "residual about three times (Owen 2007).")
 
 
 def collect(episodes: Sequence[str | Path]) -> list[dict]:
@@ -183,6 +197,40 @@ def comparisons(lines: Sequence[Mapping]) -> dict[str, dict[str, Comparison | st
     return out
 
 
+def design_markdown(lines: Sequence[Mapping], versus: Mapping[str, Mapping[str, Comparison | str]] | None = None,
+                    target: float = TARGET) -> str:
+    """The design table: per trained agent against raw on success, the components, the projected half-width at
+    this design and the seeds per agent for ±`target` points at 1x, 2x and 4x the episodes per seed; "" where no
+    agent has a crossed comparison (fewer than 2 seeds, or other episodes). `versus`: `comparisons(lines)`, if
+    already computed."""
+    agents = sorted({str(r["agent"]) for r in lines}, key=_agent_rank)
+    head = ["Agent vs raw", "seeds", "episodes per seed", "sd seeds (pts)", "sd episode difference (pts)",
+            "sd residual (pts)", "interval now", "projected now",
+            *(f"seeds for ±{target:.0f} at {k}x episodes" for k in (1, 2, 4)), "components' own now"]
+    rows = []
+    for agent in agents:
+        if agent == REFERENCE or agent in BOUNDS or REFERENCE not in agents:
+            continue
+        a, b = episode_items(lines, agent, "success_rate"), episode_items(lines, REFERENCE, "success_rate")
+        if min(len(a), len(b)) < 2 or min(len(x) for x in (*a, *b)) < 2 or not same_episodes(lines, agent, REFERENCE):
+            continue
+        d = crossed_difference(a, b)
+        seeds, episodes = min(len(a), len(b)), len(a[0])
+        now = (versus or {}).get(agent, {}).get("success_rate")
+        if not isinstance(now, Comparison):
+            now = compare(f"{agent} vs raw success_rate", a, b, claim="above", higher_is_better=True, paired=True,
+                          items="episodes")
+        need = [seeds_for(d, target, k * episodes, resampled=True) for k in (1, 2, 4)]
+        rows.append([agent, str(seeds), str(episodes), f"{math.sqrt((d.a.seed + d.b.seed) / 2):.1f}",
+                     f"{math.sqrt(d.episode_difference):.1f}", f"{math.sqrt((d.a.residual + d.b.residual) / 2):.1f}",
+                     f"±{(now.high - now.low) / 2:.1f}", f"±{d.halfwidth(seeds, episodes, resampled=True):.1f}",
+                     *("never" if n is None else str(n) for n in need), f"±{d.halfwidth(seeds, episodes):.1f}"])
+    if not rows:
+        return ""
+    return "\n".join(["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
+                      *("| " + " | ".join(r) + " |" for r in rows)]) + "\n"
+
+
 def _versus_cells(c: Comparison | str | None, digits: int) -> list[str]:
     if c is None:
         return ["—"] * 3
@@ -255,6 +303,7 @@ def write_table(lines: Sequence[Mapping], out: str | Path) -> str:
     estimates, versus = intervals(lines), comparisons(lines)
     text = ("Table III: closed-loop driving, CoRL2017 suite in the synthetic world (mean ± std over seeds)\n\n"
             + markdown(table, cells) + "\n" + INTERVAL_NOTE + "\n\n" + interval_markdown(table, estimates, versus)
+            + (f"\n{DESIGN_NOTE}\n\n{design}" if (design := design_markdown(lines, versus)) else "")
             + "\n" + FAILURE_NOTE + "\n\n" + failure_markdown(lines, [str(e["agent"]) for e in table]))
     out = Path(out)
     with atomic_path(out) as tmp:

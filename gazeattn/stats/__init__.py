@@ -14,6 +14,8 @@ the project, so `higher_is_better=False` is the default wherever direction matte
 - `curves`: learning speed from validation curves (steps to a threshold, area under the curve), and the
   comparison of two agents' speed.
 - `comparison`: `compare` and the `Comparison` row that tables print with `Comparison.cell`.
+- `design`: the variance components of a crossed seeds x episodes comparison (the closed loop), and the seeds
+  and episodes a target interval would take.
 """
 
 from gazeattn.stats.bootstrap import (
