@@ -23,7 +23,8 @@ Then what a design would take (gazeattn.stats.design): for each trained agent ag
 the same episodes, the variance components of the success difference (seeds, episodes, residual), the half-width
 of the interval above, and from the components the seeds per agent that would bring that interval (the crossed
 bootstrap's) to TARGET points at this many episodes per seed and at 2x and 4x as many, and the half-width of the
-components' own normal interval (narrower: the bootstrap counts the residual about three times).
+components' own normal interval (the bootstrap counts the residual about three times and the seeds' spread by
+(S-1)/S: wider where the residual dominates, about as wide where the seeds do).
 
 Last, why they fail (gazeattn.reports.failures): each agent's episodes by how they ended, and its failed episodes
 by the command being followed at the end.
@@ -64,8 +65,9 @@ DESIGN_NOTE = (f"What would narrow the success interval against raw to ±{TARGET
                "the variance components of each comparison's seeds x episodes, method of moments, and the crossed "
                "bootstrap's variance worked out from them; a normal projection of how the design scales if they "
                "hold): the seed part falls with seeds alone, the episode and residual parts with episodes too. The "
-               "last column is the components' own normal interval, narrower because the bootstrap counts the "
-               "residual about three times (Owen 2007).")
+               "last column is the components' own normal interval: the bootstrap counts the residual about three "
+               "times (Owen 2007) and the seeds' spread by (S-1)/S, so it is wider where the residual dominates, "
+               "about as wide where the seeds do.")
 
 
 def collect(episodes: Sequence[str | Path]) -> list[dict]:

@@ -24,8 +24,9 @@ seeds drawn with replacement, the episodes once for both), whose variance, worke
     + (E-1)/E^2 [var(b_A - b_B) + (var_res(A) + var_res(B)) / S]
     + (S-1)(E-1)/(S E)^2 [var_res(A) + var_res(B)]
 
-(`resampled_variance`): it counts the residual about three times, so where the residual dominates (a success
-is 0 or 100 points) the printed interval is wider than the components' own, by about sqrt(3). With the
+(`resampled_variance`): it counts the residual about three times and the seeds' spread by (S-1)/S, so where
+the residual dominates (a success is 0 or 100 points, the seeds alike) the printed interval is wider than the
+components' own, by up to about sqrt(3), and about as wide where the seeds' spread dominates. With the
 components' unclipped estimates it equals the bootstrap's variance at the observed design exactly; at another
 design it says what the report would print there if the components held. Either way a projection is a normal
 approximation, `z` standard errors. More episodes per seed divide only the episode and residual parts; the
