@@ -10,6 +10,7 @@
 # (two runs side by side); dual and dual_raw (two conv stacks) cost twice, so the 90 runs are worth 120 raw runs:
 # 120 x 400 x 0.15 s = 7,200 s over 2 jobs = 60 min, plus validation and start-up. Steps growing with the set
 # (16x from the smallest to the largest) would not fit, and 600 steps (the demo's before session 8) would take ~95 min alone.
+# Measured (session 10, 2-core AMD EPYC, fp32): the 90 runs took 2,689 s wall, 5,271 CPU s (42-57 s raw-sized, 72-92 s dual-sized).
 # Validation (the whole test split) every 50 steps: Figure 7's curves and the learning speed get 8 points.
 # A checkpoint every 400 steps and last.ckpt: the run's one tested checkpoint is its final one.
 trainer:
