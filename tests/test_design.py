@@ -85,7 +85,7 @@ def test_a_design_needs_two_seeds_of_the_same_episodes():
 def test_the_design_table_of_table3(tmp_path):
     # raw succeeds in the first 4 of the same 8 episodes in every seed, hard in all 8, soft in raw's 4: hard's
     # difference is 0 on the first 4 episodes and 100 on the last 4 (sd 53.5 = sqrt(20000 / 7)), with no seed or
-    # residual part: 1.96 x 53.5 / sqrt(8) = 37.0 now, and 18.5 even at 4x the episodes, whatever the seeds
+    # residual part: the components' own interval 1.96 x 53.5 / sqrt(8) = ±37.0, whatever the seeds
     lines = [*_agent_lines("raw", (4, 4, 4), 8), *_agent_lines("hard", (8, 8, 8), 8),
              *_agent_lines("soft", (4, 4, 4), 8), *_agent_lines("dual", (8,), 8)]
     table = design_markdown(lines)

@@ -201,27 +201,23 @@ def comparisons(lines: Sequence[Mapping]) -> dict[str, dict[str, Comparison | st
 
 def design_markdown(lines: Sequence[Mapping], versus: Mapping[str, Mapping[str, Comparison | str]] | None = None,
                     target: float = TARGET) -> str:
-    """The design table: per trained agent against raw on success, the components, the projected half-width at
-    this design and the seeds per agent for ±`target` points at 1x, 2x and 4x the episodes per seed; "" where no
-    agent has a crossed comparison (fewer than 2 seeds, or other episodes). `versus`: `comparisons(lines)`, if
-    already computed."""
-    agents = sorted({str(r["agent"]) for r in lines}, key=_agent_rank)
+    """The design table: per trained agent against raw on success, the components (each sd the root of the two
+    agents' mean component), the interval's half-width now, its projection at this design and the seeds per agent
+    for ±`target` points at 1x, 2x and 4x the episodes per seed; "" where no agent has a crossed comparison (fewer
+    than 2 seeds or episodes, or other episodes). `versus`: `comparisons(lines)`, if already computed."""
+    versus = comparisons(lines) if versus is None else versus
     head = ["Agent vs raw", "seeds", "episodes per seed", "sd seeds (pts)", "sd episode difference (pts)",
             "sd residual (pts)", "interval now", "projected now",
             *(f"seeds for ±{target:.0f} at {k}x episodes" for k in (1, 2, 4)), "components' own now"]
     rows = []
-    for agent in agents:
-        if agent == REFERENCE or agent in BOUNDS or REFERENCE not in agents:
-            continue
+    for agent, against in versus.items():
+        now = against["success_rate"]
         a, b = episode_items(lines, agent, "success_rate"), episode_items(lines, REFERENCE, "success_rate")
-        if min(len(a), len(b)) < 2 or min(len(x) for x in (*a, *b)) < 2 or not same_episodes(lines, agent, REFERENCE):
+        if not isinstance(now, Comparison) or min(len(a), len(b), len(a[0])) < 2 or not same_episodes(
+                lines, agent, REFERENCE):
             continue
         d = crossed_difference(a, b)
         seeds, episodes = min(len(a), len(b)), len(a[0])
-        now = (versus or {}).get(agent, {}).get("success_rate")
-        if not isinstance(now, Comparison):
-            now = compare(f"{agent} vs raw success_rate", a, b, claim="above", higher_is_better=True, paired=True,
-                          items="episodes")
         need = [seeds_for(d, target, k * episodes, resampled=True) for k in (1, 2, 4)]
         rows.append([agent, str(seeds), str(episodes), f"{math.sqrt((d.a.seed + d.b.seed) / 2):.1f}",
                      f"{math.sqrt(d.episode_difference):.1f}", f"{math.sqrt((d.a.residual + d.b.residual) / 2):.1f}",
