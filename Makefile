@@ -5,15 +5,17 @@ TORCH   ?= torch==2.13.0
 BIN     := $(VENV)/bin
 DEMO_CONFIG ?= configs/demo/pipeline.yaml
 STUDY_CONFIG ?= configs/study/pipeline.yaml
+SEEDS_CONFIG ?= configs/study/seeds.yaml
 TEST_WORKERS ?= 2   # pytest-xdist workers of `make test` (the tests run one torch thread each)
 
-.PHONY: help install test demo study bench lint clean
+.PHONY: help install test demo study study-seeds bench lint clean
 
 help:
 	@echo "make install  create $(VENV), install $(TORCH) first (CPU build here), then gazeattn[dev]"
 	@echo "make test     run the test suite (installs first if $(VENV) is missing)"
 	@echo "make demo     run the whole paper on the synthetic world -> reports/demo/report.md"
 	@echo "make study    does attention help the agents? 3 training-set sizes x 6 agents x 5 seeds -> reports/study/report.md"
+	@echo "make study-seeds  the study, then raw and dual at its largest size with 20 seeds each -> reports/study_seeds/report.md"
 	@echo "make bench    run every benchmark in benchmarks/"
 	@echo "make lint     ruff"
 	@echo "make clean    remove caches, logs and generated data"
@@ -40,6 +42,10 @@ demo: $(BIN)/gazeattn
 
 study: $(BIN)/gazeattn
 	$(BIN)/gazeattn demo --config $(STUDY_CONFIG)
+
+# the study first (its stages are skipped when complete), then its largest size's raw and dual with 20 seeds
+study-seeds: study
+	$(BIN)/gazeattn demo --config $(SEEDS_CONFIG)
 
 bench: $(BIN)/gazeattn
 	@for f in benchmarks/bench_*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done

@@ -14,12 +14,20 @@ from gazeattn.cli import main
 from gazeattn.data.prepare import assign_splits
 from gazeattn.pipeline import Pipeline
 
-# the synthetic world's pipelines (demo, paper, study) and the real data sets' (configs/datasets/<name>)
+# the synthetic world's pipelines (demo, paper, study and the study's seeds) and the real data sets'
+# (configs/datasets/<name>)
 PIPELINES = tuple(sorted(p.relative_to(ROOT).as_posix()
-                         for pattern in ("*/pipeline.yaml", "datasets/*/pipeline.yaml")
+                         for pattern in ("*/pipeline.yaml", "study/seeds.yaml", "datasets/*/pipeline.yaml")
                          for p in (ROOT / "configs").glob(pattern)))
 DATASETS = ("bdda", "dada", "dreyevr", "dreyeve")
 SIZE = "train_files"  # the study's training-set size: a foreach value the pipeline hands as an argument
+
+
+def _name(pipeline: str) -> str:
+    """A pipeline's name in test ids: its folder (configs/study/pipeline.yaml: study; configs/study/seeds.yaml:
+    study/seeds)."""
+    path = Path(pipeline)
+    return path.parent.name if path.name == "pipeline.yaml" else f"{path.parent.name}/{path.stem}"
 
 
 def _roots(pipeline: str) -> dict[str, str]:
@@ -51,7 +59,7 @@ def _fit_cases():
         for stage, extra, expander in _expanded(pipeline):
             if stage.fit is not None:
                 run = expander.fill(stage.run_name or stage.name, extra)
-                yield pytest.param(pipeline, stage, extra, id=f"{Path(pipeline).parent.name}:{run}")
+                yield pytest.param(pipeline, stage, extra, id=f"{_name(pipeline)}:{run}")
 
 
 @pytest.mark.parametrize(("pipeline", "stage", "extra"), list(_fit_cases()))
@@ -95,7 +103,7 @@ def _run_cases():
         for stage, extra, expander in _expanded(pipeline):
             if stage.run is not None:
                 yield pytest.param(pipeline, expander.fill(stage.run, extra), extra,
-                                   id=f"{Path(pipeline).parent.name}:{stage.name}")
+                                   id=f"{_name(pipeline)}:{stage.name}")
 
 
 @pytest.mark.parametrize(("pipeline", "command", "extra"), list(_run_cases()))
@@ -116,8 +124,9 @@ def test_command_stage_configs_parse_and_use_the_pipeline_roots(pipeline, comman
         assert Path(alone["model"]["init_args"]["checkpoint"]) == logs / "gaze" / "intention"
         assert Path(alone["data"]["init_args"]["root"]) == data / "corl2017"
         assert Path(alone["data"]["init_args"]["cache"]) == data / "gaze_cache"
-    elif argv[0] == "drive":  # the drive, or the paper's NoCrash-style one beside it
-        assert Path(alone["out"]) in (logs / "drive", logs / "drive_nocrash") and Path(alone["corl2017"]) == data / "corl2017"
+    elif argv[0] == "drive":  # the drive, the paper's NoCrash-style one beside it, or the study's seeds' drive
+        drives = (logs / "drive", logs / "drive_nocrash", logs / "drive_seeds")
+        assert Path(alone["out"]) in drives and Path(alone["corl2017"]) == data / "corl2017"
         assert Path(alone["gaze"]) == logs / "gaze" / "intention"
         assert _agent_runs(logs, extra) in alone["agents"]
     elif argv[0] == "table3":
@@ -179,6 +188,31 @@ def test_the_study_trains_every_agent_at_three_nested_sizes_spanning_16x():
                for n in sizes for a in report["agents"] for s in report["seeds"])
     synth = yaml.safe_load((ROOT / "configs/study/synth.yaml").read_text())["cil"]
     assert synth["train"] == [{"town": "Town01", "files": 240}] and synth["frames_per_file"] * 15 == 3000
+
+
+def test_the_study_seeds_train_every_agent_of_the_largest_size_with_20_seeds_and_drive_them():
+    """configs/study/seeds.yaml: the study's six agents at its largest size, seeds 1-20 (1-5 named as the study's
+    own runs, so they are skipped when the study has run; dual and raw first), on the study's roots, as the study
+    trains them; its drive globs that size's runs into a folder of its own; its report reads the same agents, 20
+    seeds, that size and that folder."""
+    study, seeds = _roots("configs/study/pipeline.yaml"), _roots("configs/study/seeds.yaml")
+    assert {k: seeds[k] for k in ("logs", "data")} == {k: study[k] for k in ("logs", "data")}
+    expander = Pipeline(Path(seeds["logs"]), seeds, cli=lambda argv: 0)
+    stages = {s.name: s for s in pipeline_stages("configs/study/seeds.yaml")}
+    report = {**yaml.safe_load((ROOT / "configs/study/report.yaml").read_text()),
+              **yaml.safe_load((ROOT / "configs/study/report_seeds.yaml").read_text())}
+    largest = max(yaml.safe_load((ROOT / "configs/study/report.yaml").read_text())["sizes"])
+    runs = [expander.fill(stages["agents_seeds"].run_name, e) for e in expander.expand(stages["agents_seeds"])]
+    assert sorted(runs) == sorted(f"agents/files{largest}/{a}/seed{s}" for a in report["agents"] for s in range(1, 21))
+    assert runs[0] == f"agents/files{largest}/dual/seed1" and runs[20] == f"agents/files{largest}/raw/seed1"
+    study_stages = {s.name: s for s in pipeline_stages("configs/study/pipeline.yaml")}
+    assert stages["agents_seeds"].configs() == study_stages["agents"].configs()
+    assert stages["agents_seeds"].args == study_stages["agents"].args
+    assert stages["drive_seeds"].foreach == {SIZE: [largest]}
+    drive = shlex.split(expander.fill(stages["drive_seeds"].run, {SIZE: largest}))
+    assert yaml.safe_load(drive[drive.index("--agents") + 1]) == ["expert", "blind", f"{seeds['logs']}/agents/files{largest}/*/seed*"]
+    assert (report["seeds"], report["sizes"], report["drive_run"]) == (list(range(1, 21)), [largest], "drive_seeds")
+    assert drive[drive.index("--out") + 1] == f"{seeds['logs']}/drive_seeds"
 
 
 def test_the_rgb_only_intention_ablation_parses(capsys):

@@ -79,6 +79,27 @@ def run_tiny_study(workspace: Path, jobs: int = 1) -> float:
     return time.perf_counter() - start
 
 
+SEEDS_MORE = [*SEEDS, 3]  # the seeds pipeline: the tiny study's seeds (skipped as complete) and one more
+SEEDS_OVERRIDES = {"agents_seeds": AGENTS, "drive_seeds": OVERRIDES["drive"],
+                   "report_seeds": ["--sizes", json.dumps(SIZES[-1:]), "--agents", json.dumps(TINY_AGENTS),
+                                    "--seeds", json.dumps(SEEDS_MORE),
+                                    "--gaze_runs", json.dumps(GAZE_RUNS)]}
+
+
+def run_tiny_seeds(workspace: Path) -> None:
+    """configs/study/seeds.yaml at the tiny study's largest size with one more seed, after the tiny study."""
+    config = yaml.safe_load((ROOT / "configs/study/seeds.yaml").read_text())
+    stages = {s["name"]: s for s in config["stages"]}
+    stages["agents_seeds"]["foreach"] = {"train_files": SIZES[-1:], "agent": TINY_AGENTS, "seed": SEEDS_MORE}
+    stages["drive_seeds"]["foreach"] = {"train_files": SIZES[-1:]}
+    pipeline = workspace / "seeds_pipeline.yaml"
+    pipeline.write_text(yaml.safe_dump(config, sort_keys=False))
+    overrides = yaml.safe_dump(SEEDS_OVERRIDES, default_flow_style=True, width=10_000)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.chdir(workspace)
+        assert main(["demo", "--config", str(pipeline), "--overrides", overrides, "--jobs", "1"]) == 0
+
+
 def _tiny_study(folder: Path) -> Path:
     """configs/study/pipeline.yaml with the tiny foreach lists, in `folder`."""
     config = yaml.safe_load((ROOT / "configs/study/pipeline.yaml").read_text())
@@ -120,6 +141,25 @@ def test_the_study_pipeline_runs_at_tiny_sizes(tmp_path):
     assert "Every run trained 2 steps, the same at every size" in text
     assert "## Where the agents look" in text and "](attribution/fig_attribution.png)" in text
     assert "| raw | 2 | 4 |" in text  # the largest size's two seeds, 4 frames each
+
+    # the seeds pipeline on the same roots: the study's runs kept, one more seed of each agent at the largest size
+    # trained, every seed driven (seeds 1-2 as the study's drive drove them, line for line), a report
+    done = {p: p.stat().st_mtime_ns for p in logs.glob(f"agents/files{SIZES[-1]}/*/seed*/.done")}
+    run_tiny_seeds(workspace)
+    assert {p: p.stat().st_mtime_ns for p in done} == done and len(done) == len(TINY_AGENTS) * len(SEEDS)
+    assert all((logs / f"agents/files{SIZES[-1]}/{a}/seed3" / TABLE2_ROW).is_file() for a in TINY_AGENTS)
+    assert not (logs / f"agents/files{SIZES[0]}/raw/seed3").exists()
+    lines = {name: [json.loads(line) for line in (logs / name / "episodes.jsonl").read_text().splitlines()]
+             for name in ("drive", "drive_seeds")}
+    assert {(r["agent"], r["agent_seed"]) for r in lines["drive_seeds"]} == {
+        ("expert", None), ("blind", None), *((a, s) for a in TINY_AGENTS for s in SEEDS_MORE)}
+    def studied(name: str) -> list[str]:
+        return sorted(json.dumps(r, sort_keys=True) for r in lines[name] if r["agent_seed"] in SEEDS)
+
+    assert studied("drive_seeds") == studied("drive") and len(studied("drive")) == 2 * len(SEEDS)
+    text = (workspace / "reports/study_seeds/report.md").read_text()
+    assert "Agents raw, dual, 3 seeds each, at one training-set size (16 frames: the first files of SeqTrain)" in text
+    assert "dual (16 frames) seeds 1 2 3" in text and "## Table III" in text and "## Where the agents look" not in text
 
 
 

@@ -248,6 +248,15 @@ GAZE_RUNS = ("gaze/mean_map", "gaze/deepgaze", "gaze/mlnet", "gaze/rmdn", "gaze/
 AGENTS = ("raw", "baseline", "hard", "soft", "dual", "dual_raw")
 
 
+def _sizes_words(sizes: Sequence[Size]) -> str:
+    """The training-set sizes in words: "3 training-set sizes (a, b, c: the first files of SeqTrain, each set inside
+    the next)", or "one training-set size (a: the first files of SeqTrain)"."""
+    labels = ", ".join(s.label for s in sizes)
+    if len(sizes) == 1:
+        return f"one training-set size ({labels}: the first files of SeqTrain)"
+    return f"{len(sizes)} training-set sizes ({labels}: the first files of SeqTrain, each set inside the next)"
+
+
 def _steps_sentence(sizes: Sequence[Size]) -> str:
     """How many steps the runs trained: the same at every size (a fixed compute budget per run), or which."""
     steps = _trained([r for s in sizes for r in s.rows], "step")
@@ -316,16 +325,14 @@ def study_report(
         ]
 
     rows = study_verdict_rows(gaze, built)
-    labels = ", ".join(s.label for s in built)
     runs = ((f"{a} ({s.label})", str(k), logs / agent_run.format(train_files=s.files, agent=a, seed=k))
             for s in built for a in agents for k in seeds)
     which = (f"At the largest training-set size only ({largest.label}): every seed of every agent there, "
              "the expert and the image-blind agent.")
     text = [
         "# Does human attention help the agents? The study across training-set sizes", "",
-        f"Agents {', '.join(agents)}, {len(seeds)} seeds each, at {len(built)} training-set sizes ({labels}: the "
-        "first files of SeqTrain, each set inside the next), on the data the pipeline was given (the synthetic "
-        f"world). {_steps_sentence(built)} Every run is tested on the whole test split.", "",
+        f"Agents {', '.join(agents)}, {len(seeds)} seeds each, at {_sizes_words(built)}, on the data the pipeline "
+        f"was given (the synthetic world). {_steps_sentence(built)} Every run is tested on the whole test split.", "",
         "## The answer", "",
         f"- {gain_sentence(built, 'dual', REFERENCE)}",
         f"- {gain_sentence(built, CONTROL_KEY, CONTROL[1])}", "",
