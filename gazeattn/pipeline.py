@@ -403,6 +403,7 @@ def demo(
     jobs: int | None = None,
     launcher: Launcher = "local",
     resources: dict[str, Any] | None = None,
+    times: str = TIMES,
 ) -> None:
     """Run the pipeline's stages (all, or those named in `only`), skipping complete runs; refused while another
     pipeline runs on one of its roots (gazeattn.pipeline_lock).
@@ -427,6 +428,8 @@ def demo(
             local executor).
         resources: the cluster jobs' resources (submitit names: timeout_min, gpus_per_node, cpus_per_task,
             mem_gb, slurm_partition, ...), which a stage's own `resources` override.
+        times: the file under `<logs>/pipeline` that gets the stage times (a second pipeline on the same logs,
+            such as configs/study/seeds.yaml after the study, keeps the first one's).
     """
     names = [s.name for s in stages]
     for name in [*(only or []), *(overrides or {})]:
@@ -444,6 +447,8 @@ def demo(
         unknown = sorted(set(stage.after or []) - set(names[:k]))
         if unknown:
             raise GazeattnError(f"stage {stage.name!r}: after names no earlier stage: {', '.join(unknown)}")
+    if Path(times).name != times or not times.endswith(".md"):
+        raise GazeattnError(f"times: expected a file name ending .md, got {times!r}")
     if launcher not in ("local", "slurm", "submitit_local"):
         raise GazeattnError(f"launcher: expected local, slurm or submitit_local, got {launcher!r}")
     with hold_roots([logs, report, data]):  # one pipeline per folder: refused here if another holds one
@@ -462,6 +467,7 @@ def demo(
             raise GazeattnError(f"overrides: no run is labelled {unknown[0]!r}; runs: {', '.join(sorted(labels))}")
         pipeline.run(todo, parallel=len(todo) if launcher != "local" else jobs)
         total = time.perf_counter() - start
-        times = write_times(stage_times(todo), Path(logs) / "pipeline" / TIMES, total)
-        print(f"[demo] stage times (also in {Path(logs) / 'pipeline' / TIMES}):\n{times}", end="", flush=True)
+        path = Path(logs) / "pipeline" / times
+        print(f"[demo] stage times (also in {path}):\n{write_times(stage_times(todo), path, total)}", end="",
+              flush=True)
         print(f"[demo] all stages complete in {total:.0f} s; report in {report}", flush=True)

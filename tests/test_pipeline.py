@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from config_helpers import ROOT
 
@@ -170,6 +172,13 @@ def test_unknown_stage_names_are_refused(tmp_path):
         demo(stages, logs=str(tmp_path / "l"), only=["agents"])
     with pytest.raises(GazeattnError, match="unknown stage 'agentz'"):
         demo(stages, logs=str(tmp_path / "l"), overrides={"agentz": ["--x"]})
+
+
+@pytest.mark.parametrize("times", ["sub/times.md", "../times.md", "times.txt"])
+def test_a_times_file_that_is_not_a_markdown_name_under_the_pipeline_folder_is_refused(tmp_path, times):
+    with pytest.raises(GazeattnError, match=f"times: expected a file name ending .md, got '{re.escape(times)}'"):
+        demo([Stage("synth", run="synth")], logs=str(tmp_path / "l"), times=times)
+    assert not (tmp_path / "l").exists()
 
 
 def test_side_by_side_runs_share_the_cores_and_a_run_all_wait_for_gets_them_all(tmp_path, monkeypatch, capsys):

@@ -145,7 +145,10 @@ def test_the_study_pipeline_runs_at_tiny_sizes(tmp_path):
     # the seeds pipeline on the same roots: the study's runs kept, one more seed of each agent at the largest size
     # trained, every seed driven (seeds 1-2 as the study's drive drove them, line for line), a report
     done = {p: p.stat().st_mtime_ns for p in logs.glob(f"agents/files{SIZES[-1]}/*/seed*/.done")}
+    study_times = (logs / "pipeline/times.md").read_text()
     run_tiny_seeds(workspace)
+    assert (logs / "pipeline/times.md").read_text() == study_times  # the seeds' times beside the study's
+    assert "| agents_seeds | 6 | 2 |" in (logs / "pipeline/times_seeds.md").read_text()
     assert {p: p.stat().st_mtime_ns for p in done} == done and len(done) == len(TINY_AGENTS) * len(SEEDS)
     assert all((logs / f"agents/files{SIZES[-1]}/{a}/seed3" / TABLE2_ROW).is_file() for a in TINY_AGENTS)
     assert not (logs / f"agents/files{SIZES[0]}/raw/seed3").exists()

@@ -15,6 +15,7 @@ logs: lightning_logs/study
 report: reports/study_seeds
 data: data/study
 threads: 1   # one intra-op thread a run, two runs side by side on 2 cores
+times: times_seeds.md   # lightning_logs/study/pipeline/: the study's own times.md stays
 stages:
   - name: agents_seeds
     fit: [configs/trainer/agent.yaml, configs/data/driving.yaml, "configs/agents/{agent}.yaml",
