@@ -210,10 +210,12 @@ def test_a_clear_win_of_dual_at_the_largest_size_only_is_named_with_that_size(tm
     level = {"raw": RAW, "dual": RAW, "dual_raw": RAW, "hard": RAW}  # dual ties raw and dual_raw...
     maes = {1: level, 2: level, 3: {**level, "dual": WIN}}  # ... but at 60 frames, where it wins
     text = _report(tmp_path, maes, drive=True)
-    vs_raw, vs_control = _answer(text)
+    vs_raw, paper, vs_control = _answer(text)
     assert vs_raw.startswith("Dual's gain over raw appears at the largest size only, 60 frames: ")
     assert "20 frames: +0.0% [" in vs_raw and "60 frames: -25.0% [" in vs_raw
     assert vs_control.startswith("Dual's gain over dual_raw appears at the largest size only, 60 frames")
+    assert paper.endswith("is ruled out at 20 frames and 40 frames (the interval lies wholly above it) and stays "
+                          "inside the interval at 60 frames.")
     verdicts = _verdicts(text)
     assert [verdicts[f"{DUAL_CLAIM} — {n} frames"][0] for n in (20, 40, 60)] == [
         "undecided at this size", "undecided at this size", "supported"]
@@ -246,10 +248,12 @@ def test_a_clear_win_of_dual_at_the_largest_size_only_is_named_with_that_size(tm
 def test_a_tie_at_every_size_is_undecided_and_no_size_is_named(tmp_path):
     level = {"raw": RAW, "dual": RAW}
     text = _report(tmp_path, {1: level, 4: level})
-    vs_raw, vs_control = _answer(text)
+    vs_raw, paper, vs_control = _answer(text)
     assert vs_raw.startswith("At no training-set size studied is dual's test MAE clearly below raw's")
     assert "20 frames: +0.0% [" in vs_raw and "80 frames: +0.0% [" in vs_raw and "undecided at this size" in vs_raw
     assert vs_control.startswith("Dual against dual_raw: not measured at any size")
+    assert paper == ("A gain as large as the paper's (-25.5% MAE) is ruled out at every size measured: each interval "
+                     "of dual against raw lies wholly above it (20 frames and 80 frames).")
     verdicts = _verdicts(text)
     for size in ("20 frames", "80 frames", study.EVERY_SIZE):
         assert verdicts[f"{DUAL_CLAIM} — {size}"][0] == "undecided at this size"
@@ -274,3 +278,17 @@ def _size(files: int, dual: tuple[float, ...] | None) -> study.Size:
 def test_the_answer_names_the_sizes_where_dual_wins(duals, where):
     sentence = study.gain_sentence([_size(n, d) for n, d in zip((1, 2, 4), duals, strict=True)])
     assert sentence.startswith(f"Dual's gain over raw appears {where}: ")
+
+
+@pytest.mark.parametrize(("duals", "sentence"), [
+    ((RAW, RAW, RAW), "is ruled out at every size measured: each interval of dual against raw lies wholly above it "
+                      "(1,000 frames, 2,000 frames and 4,000 frames)."),
+    ((WIN, WIN, WIN), "stays inside the interval at every size measured."),  # -25% [about -29, -21]
+    ((RAW, None, WIN), "is ruled out at 1,000 frames (the interval lies wholly above it) and stays inside the "
+                       "interval at 4,000 frames."),
+])
+def test_the_answer_says_where_a_gain_of_the_papers_size_is_ruled_out(duals, sentence):
+    sizes = [_size(n, d) for n, d in zip((1, 2, 4), duals, strict=True)]
+    assert study.paper_size_sentence(sizes) == f"A gain as large as the paper's (-25.5% MAE) {sentence}"
+    win = sizes[-1].versus["dual"]["mae"].comparison
+    assert (win.rel_low < study.PAPER_DUAL < win.rel_high) == (duals[-1] is WIN)

@@ -156,6 +156,24 @@ def gain_sentence(sizes: Sequence[Size], key: str = "dual", reference: str = REF
             f"{reference}'s (per size: {detail}).")
 
 
+def paper_size_sentence(sizes: Sequence[Size], paper: float = PAPER_DUAL) -> str:
+    """Whether a gain as large as the paper's (dual's MAE `paper` relative to raw's) is still possible at each size:
+    ruled out where the 95% interval of dual against raw lies wholly above it, else within reach."""
+    measured = [(s, c) for s in sizes if (c := _comparison(s, "dual")) is not None]
+    if not measured:
+        return "The paper's effect size: not measured at any size."
+    out = [s.label for s, c in measured if c.rel_low > paper]
+    kept = [s.label for s, c in measured if c.rel_low <= paper]
+    words = f"{paper * 100:+.1f}%"
+    if not kept:
+        return (f"A gain as large as the paper's ({words} MAE) is ruled out at every size measured: each interval of "
+                f"dual against raw lies wholly above it ({_names(out)}).")
+    if not out:
+        return f"A gain as large as the paper's ({words} MAE) stays inside the interval at every size measured."
+    return (f"A gain as large as the paper's ({words} MAE) is ruled out at {_names(out)} (the interval lies wholly "
+            f"above it) and stays inside the interval at {_names(kept)}.")
+
+
 def versus_rows(sizes: Sequence[Size], agents: Sequence[str]) -> list[tuple[str, list[Against | None]]]:
     """Each agent against raw, then dual against dual_raw: [(comparison name, its MAE Against per size)]."""
     keys = [a for a in agents if a != REFERENCE] + ([CONTROL_KEY] if set(CONTROL) <= set(agents) else [])
@@ -335,6 +353,7 @@ def study_report(
         f"was given (the synthetic world). {_steps_sentence(built)} Every run is tested on the whole test split.", "",
         "## The answer", "",
         f"- {gain_sentence(built, 'dual', REFERENCE)}",
+        f"- {paper_size_sentence(built)}",
         f"- {gain_sentence(built, CONTROL_KEY, CONTROL[1])}", "",
         "Verdicts at a glance (Table I's claims are about the gaze models, trained once for every size):", "",
         glance_markdown(rows, built), "",
