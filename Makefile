@@ -15,7 +15,7 @@ help:
 	@echo "make test     run the test suite (installs first if $(VENV) is missing)"
 	@echo "make demo     run the whole paper on the synthetic world -> reports/demo/report.md"
 	@echo "make study    does attention help the agents? 3 training-set sizes x 6 agents x 5 seeds -> reports/study/report.md"
-	@echo "make study-seeds  the study, then raw and dual at its largest size with 20 seeds each -> reports/study_seeds/report.md"
+	@echo "make study-seeds  the study, then its six agents at the largest size with 20 seeds each -> reports/study_seeds/report.md"
 	@echo "make bench    run every benchmark in benchmarks/"
 	@echo "make lint     ruff"
 	@echo "make clean    remove caches, logs and generated data"
@@ -43,7 +43,7 @@ demo: $(BIN)/gazeattn
 study: $(BIN)/gazeattn
 	$(BIN)/gazeattn demo --config $(STUDY_CONFIG)
 
-# the study first (its stages are skipped when complete), then its largest size's raw and dual with 20 seeds
+# the study first (its stages are skipped when complete), then its largest size's six agents with 20 seeds each
 study-seeds: study
 	$(BIN)/gazeattn demo --config $(SEEDS_CONFIG)
 

@@ -156,6 +156,7 @@ def test_the_study_pipeline_runs_at_tiny_sizes(tmp_path):
              for name in ("drive", "drive_seeds")}
     assert {(r["agent"], r["agent_seed"]) for r in lines["drive_seeds"]} == {
         ("expert", None), ("blind", None), *((a, s) for a in TINY_AGENTS for s in SEEDS_MORE)}
+
     def studied(name: str) -> list[str]:
         return sorted(json.dumps(r, sort_keys=True) for r in lines[name] if r["agent_seed"] in SEEDS)
 
