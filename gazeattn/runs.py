@@ -343,7 +343,7 @@ SEED = "{seed}"  # in a logger's version (agents/raw/seed{seed}): the run's seed
 # branch checkpoints (the tested checkpoint's weights replace theirs); every other key must be the run's.
 TEST_FREE_KEYS = frozenset({
     "root", "cache", "attention_root", "checkpoint", "checkpoints",  # where (data, branch weights)
-    "train", "val", "test", "train_split", "val_split", "test_split", "train_files", "towns", "eval_stride",  # which
+    "train", "val", "test", "train_split", "val_split", "test_split", "train_files", "val_files", "towns", "eval_stride",  # which
     "batch_size", "num_workers", "convert_on", "augment", "flip",  # how (augment, flip: training only)
 })
 # What a fit resumed into a run folder may change of the run's model and data: how batches are loaded, not what
@@ -368,6 +368,15 @@ def run_config(run: str | Path) -> dict | None:
     if not isinstance(config, dict):
         raise DataError(path, "not a LightningCLI config (no mapping)")
     return config
+
+
+def run_val_files(run: str | Path) -> int:
+    """How many of the training split's last files a run held out for validation (its data's `val_files`; 0
+    where its config has none)."""
+    config = run_config(run) or {}
+    data = config.get("data") or {}
+    args = data.get("init_args") or {} if isinstance(data, dict) else {}
+    return int(args.get("val_files") or 0)
 
 
 def run_precision(run: str | Path) -> str | None:

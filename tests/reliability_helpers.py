@@ -83,6 +83,7 @@ def agent_args(cil: Path, logs: Path, steps: int = 8, version: str = "run", ever
     return [
         *fit_configs(f"agents/{agent}/seed1"), "--data.init_args.root", str(cil),
         "--data.init_args.batch_size", "8", "--data.init_args.num_workers", "0",
+        "--data.init_args.val_files", "1",  # the demo's validation: SeqTrain's last file here
         "--model.init_args.model.init_args.width", "0.0625",
         "--trainer.max_steps", str(steps), "--trainer.val_check_interval", str(every * 2),
         "--trainer.log_every_n_steps", "1",

@@ -113,6 +113,7 @@ def _cli_args(agent: str, root: Path, logs: Path) -> list[str]:
         "--data.init_args.root", str(root),
         "--data.init_args.batch_size", "8",
         "--data.init_args.num_workers", "0",
+        "--data.init_args.val_files", "0",  # validate on SeqVal, the paper's way: the curve's last point is the test
         "--model.init_args.model.init_args.width", "0.0625",
         "--trainer.max_steps", "6",
         "--trainer.val_check_interval", "3",

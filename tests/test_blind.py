@@ -12,8 +12,8 @@ from driving_helpers import frame_targets, image_for, write_cil_root
 from gazeattn.data.cil_hdf5 import file_towns, index_split
 from gazeattn.data.command_means import command_means
 from gazeattn.errors import DataError
-from gazeattn.metrics.control import TASKS
-from gazeattn.reports.blind import blind_rows, predict, towns_in_order
+from gazeattn.metrics.control import CODEVILLA_WEIGHTS, TASKS
+from gazeattn.reports.blind import blind_rows, blind_validation_errors, predict, towns_in_order
 
 FOLLOW, LEFT, RIGHT, STRAIGHT, NONE = 2.0, 3.0, 4.0, 5.0, 0.0  # CoRL2017 command codes
 NAN = float("nan")
@@ -119,3 +119,22 @@ def test_a_tiny_split_of_the_driving_helpers_scores_a_finite_floor(tmp_path):
     # uniform steer in [-1, 1] around a near-0 mean: MAE ~ 0.5, MSE ~ 1/3
     assert 0.4 < rows[0]["mae_steer"] < 0.6 and 0.25 < rows[0]["mse_steer"] < 0.42
     assert rows[1]["mae"] < rows[0]["mae"]
+
+
+def test_held_out_training_files_are_left_out_of_the_means_and_score_the_validation_floor(root):
+    """hold_out K: the blind means are fit without SeqTrain's last K files (the agents' carved validation set),
+    and the validation floor is blind_mean scored on those files: here the follow mean of TRAIN's valid follow
+    rows (0.3, 0.6, 0.0, 0.3) against the held-out file's two rows, hand-computed."""
+    _write(root / "SeqTrain" / "data_00001.h5", [(0.5, 0.6, 0.0, 27.0, FOLLOW), (0.1, 0.6, 0.0, 18.0, FOLLOW)])
+    plain = blind_rows(root, hold_out=1)
+    (root / "SeqTrain" / "data_00001.h5").rename(root / "held.h5")
+    alone = blind_rows(root)
+    assert [r["mae"] for r in plain] == [r["mae"] for r in alone]  # the held-out file is not in the means
+    (root / "held.h5").rename(root / "SeqTrain" / "data_00001.h5")
+    floor = blind_validation_errors(root, hold_out=1)
+    # per task |error| means over the two rows: steer (0.2 + 0.2) / 2, gas 0, brake 0, speed (0 + 0.1) / 2
+    per_task = [0.2, 0.0, 0.0, 0.05]
+    assert [floor[f"mae_{t}"] for t in TASKS] == pytest.approx(per_task, abs=1e-6)
+    assert floor["mae"] == pytest.approx(float(np.dot(CODEVILLA_WEIGHTS, per_task)), abs=1e-6)
+    # without held-out files the floor is Table II's: blind_mean on the test split, fit on the whole SeqTrain
+    assert blind_validation_errors(root)["mae"] == pytest.approx(_row(blind_rows(root), "blind_mean", "all")["mae"])

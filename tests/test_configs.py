@@ -223,7 +223,10 @@ def test_the_study_trains_every_agent_at_three_nested_sizes_spanning_16x():
     assert all(report["agent_run"].format(train_files=n, agent=a, seed=s) in runs
                for n in sizes for a in report["agents"] for s in report["seeds"])
     synth = yaml.safe_load((ROOT / "configs/study/synth.yaml").read_text())["cil"]
-    assert synth["train"] == [{"town": "Town01", "files": 240}] and synth["frames_per_file"] * 15 == 3000
+    held_out = yaml.safe_load((ROOT / "configs/study/agents.yaml").read_text())["data"]["init_args"]["val_files"]
+    # the largest size is every file but the validation set held out after them, in the same town
+    assert synth["train"] == [{"town": "Town01", "files": 240}, {"town": "Town01", "files": held_out}]
+    assert synth["frames_per_file"] * 15 == 3000 and held_out == 6
 
 
 def test_the_study_seeds_train_every_agent_of_the_largest_size_with_20_seeds_and_drive_them():

@@ -306,6 +306,32 @@ def test_train_files_takes_the_training_splits_first_files_and_leaves_the_others
         DrivingDataModule(str(root), train_files=0)
 
 
+def test_val_files_hold_the_training_splits_last_files_out_for_validation(tmp_path):
+    """val_files K: validation is SeqTrain's last K files (with their attention maps), never trained on whatever
+    train_files says; the test split stays SeqVal; too many files held out or asked for: one line naming them."""
+    root = write_cil_root(tmp_path / "cil", train_files=5, val_files=2, rows=6)
+    write_attention(root, "SeqTrain")
+    write_attention(root, "SeqVal")
+    for n in (2, None):
+        dm = DrivingDataModule(str(root), input="hard", train_files=n, val_files=2, batch_size=4, num_workers=0)
+        dm.setup("fit")
+        dm.setup("test")
+        train, val = dm.datasets["train"], dm.datasets["val"]
+        assert [p.name for p in train.index.files] == ["data_00000.h5", "data_00001.h5", "data_00002.h5"][: n or 3]
+        assert [p.name for p in val.index.files] == ["data_00003.h5", "data_00004.h5"]
+        assert dm.train_frames() == 6 * (n or 3) and len(val) == 12
+        assert [p.parent.name for p in dm.datasets["test"].index.files] == ["SeqVal", "SeqVal"]
+        assert val.attention.batch(np.arange(len(val))).shape == (12, 88, 200)
+        assert len(next(iter(dm.val_dataloader()))["target"]) == 4
+    with pytest.raises(DataError, match=r"train_files: the first 4 files .* only 3 .*besides the 2 held out"):
+        DrivingDataModule(str(root), train_files=4, val_files=2, num_workers=0).setup("fit")
+    with pytest.raises(DataError, match=r"SeqTrain.*val_files: 5 files to hold out .* holds 5"):
+        DrivingDataModule(str(root), val_files=5, num_workers=0).setup("fit")
+    with pytest.raises(ValueError, match="val_files"):
+        DrivingDataModule(str(root), val_files=-1)
+
+
+
 def test_augmentation_off_by_default_and_changes_frames_when_on(root):
     plain = _first_batch(root, "raw", split="val")
     dm = DrivingDataModule(str(root), batch_size=4, num_workers=0, augment=True)

@@ -25,14 +25,14 @@ from gazeattn.cli import main
 from gazeattn.ownership import MARKER, clean
 from gazeattn.runs import TABLE1_ROW, TABLE2_ROW
 
-# a few frames of each kind: 4 gaze episodes of 30 frames (448x196), 4 CoRL2017 files of 3 frames
+# a few frames of each kind: 4 gaze episodes of 30 frames (448x196), 5 CoRL2017 files of 3 frames
 SYNTH = [
     "--recordings.frames", "30",
     "--recordings.sets", "[{prefix: Town01_s01, town: Town01, subject: s01, episodes: 2},"
                          " {prefix: Town01_val_s08, town: Town01, subject: s08, episodes: 1},"
                          " {prefix: Town01_test_s09, town: Town01, subject: s09, episodes: 1}]",
     "--cil.frames_per_file", "3", "--cil.chunk_files", "1",
-    "--cil.train", "[{town: Town01, files: 2}]",
+    "--cil.train", "[{town: Town01, files: 2}, {town: Town01, files: 1}]",  # the last: the agents' validation
     "--cil.val", "[{town: Town01, files: 1}, {town: Town02, files: 1}]",
 ]  # fmt: skip
 STEPS = ["--trainer.max_steps", "1", "--trainer.val_check_interval", "1", "--trainer.limit_val_batches", "1",
@@ -44,7 +44,7 @@ NARROW = ["--model.init_args.model.init_args.width", "0.125"]  # every network a
 INLINE = ["--data.init_args.num_workers", "0"]
 # batches of 2: torch computes a narrow 3D convolution of one clip in its slow_conv3d, 5-10x slower than oneDNN
 GAZE = [*STEPS, "--data.init_args.batch_size", "2", *INLINE, *NARROW]
-AGENTS = [*STEPS, "--data.init_args.batch_size", "2", *INLINE, *NARROW]
+AGENTS = [*STEPS, "--data.init_args.batch_size", "2", "--data.init_args.val_files", "1", *INLINE, *NARROW]
 PREDICT = ["--data.init_args.batch_size", "4", "--trainer.enable_progress_bar", "false", *INLINE, *NARROW]
 REPORT = ["--mask_frame", "3"]  # the frame of Figure 4: the tiny SeqVal has 6
 # one short episode per agent, cut after 1 step (the paper-size gaze model online is seconds a step on a CPU)
@@ -142,7 +142,7 @@ def test_the_paper_pipeline_runs_as_written(readme_run, monkeypatch):
     assert sorted(p.parent.relative_to(logs).as_posix() for p in logs.glob("agents/*/*/" + TABLE2_ROW)) == [
         f"agents/{a}/seed{s}" for a in ("baseline", "dual", "dual_raw", "hard", "raw", "soft") for s in SEEDS]
     attention = workspace / "cache" / "paper" / "attention"  # beside the CoRL2017 copy, never in it
-    assert len(list(attention.glob("Seq*/data_*.h5"))) == 4
+    assert len(list(attention.glob("Seq*/data_*.h5"))) == 5  # SeqTrain 2 + 1 held out, SeqVal 2
     report = (workspace / "reports" / "paper" / "report.md").read_text()
     assert "Intention-Branched DR(eye)VE" in report and "| dual | 1 |" in report
     assert "## Table III" in report and "| expert | 1 | 1 |" in report and "| dual_raw | 1 | 1 |" in report

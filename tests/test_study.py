@@ -41,14 +41,15 @@ SYNTH = [
                          " {prefix: Town01_val_s01, town: Town01, subject: s01, episodes: 1},"
                          " {prefix: Town01_test_s02, town: Town01, subject: s02, episodes: 1}]",
     "--cil.frames_per_file", "8", "--cil.chunk_files", "1",
-    "--cil.train", "[{town: Town01, files: 2}]",
+    "--cil.train", "[{town: Town01, files: 2}, {town: Town01, files: 1}]",  # the last: the agents' validation
     "--cil.val", "[{town: Town01, files: 1}, {town: Town02, files: 1}]",
 ]  # fmt: skip
 # one loader process: at these sizes a worker's start-up would cost more than its batches
 STEPS = ["--trainer.val_check_interval", "1", "--trainer.limit_val_batches", "1", "--trainer.limit_test_batches", "1",
          "--trainer.enable_progress_bar", "false", "--data.init_args.num_workers", "0"]  # fmt: skip
 GAZE_ARGS = [*STEPS, "--trainer.max_steps", "1", "--data.init_args.batch_size", "2"]
-AGENTS = [*STEPS, "--trainer.max_steps", "2", "--data.init_args.batch_size", "4"]  # 2 points on each curve
+AGENTS = [*STEPS, "--trainer.max_steps", "2", "--data.init_args.batch_size", "4",
+          "--data.init_args.val_files", "1"]  # 2 points on each curve
 SIZES, TINY_AGENTS, SEEDS = [1, 2], ["raw", "dual"], [1, 2]  # SeqTrain's first 1 and 2 files: 8 and 16 frames
 GAZE_RUNS = ["gaze/mean_map", "gaze/rgb_branch", "gaze/flow_branch", "gaze/intention"]
 OVERRIDES = {

@@ -32,6 +32,7 @@ model:
 data:
   init_args:
     root: data/demo/corl2017
+    val_files: 6   # validate on SeqTrain's last 6 files (1,200 frames, Town01), never trained on: not the test split
     batch_size: 64
     num_workers: 1
     augment: false

@@ -5,8 +5,8 @@
 # episodes rather than few long ones: each split sees more scenes and weathers for the same frames, and
 # red_start puts 30% of every split's episodes at a red light (stratified), so no split is all 'traffic' or
 # none by chance. Episode names carry the split for configs/demo/prepare.yaml (`*val*`, `*test*`).
-# CIL: 10 fps, rgb 200x88 + rgb_hires 256x112 from the same camera; SeqTrain 16 files (Town01), SeqVal 6
-# files (3 Town01, 3 Town02), 200 frames each.
+# CIL: 10 fps, rgb 200x88 + rgb_hires 256x112 from the same camera; SeqTrain 66 files (Town01: 60 to train on,
+# the last 6 the agents' validation), SeqVal 6 files (3 Town01, 3 Town02: the test split), 200 frames each.
 out: data/demo
 seed: 0
 workers: 2
@@ -40,6 +40,7 @@ cil:
   balance_turns: true   # every command well represented: 16 uniform files held 2.8% left-turn frames
   train:
     - {town: Town01, files: 60}   # 12,000 frames: the agents beat the image-blind predictor (3,200 did not)
+    - {town: Town01, files: 6}    # 1,200 more, SeqTrain's last 6 files: the agents' validation (val_files: 6)
   val:
     - {town: Town01, files: 3}
     - {town: Town02, files: 3}

@@ -16,7 +16,8 @@
 # the constant lr's 0.0662 +- 0.0098, and EMA weights (Lightning's EMAWeightAveraging, decay 0.99) 0.0970 +- 0.0273:
 # at half an epoch the weights still improve fast, so a smaller late lr or an average of them lags. The
 # halving did not narrow the closed loop's spread between seeds either (its seeds 1-3: 62, 42, 33% success).
-# Validation (the whole test split) every 50 steps: Figure 7's curves and the learning speed get 8 points.
+# Validation every 50 steps on SeqTrain's last 6 files (1,200 frames of Town01, held out of every size's training
+# set: val_files), not on the test split: Figure 7's curves and the learning speed get 8 points.
 # A checkpoint every 400 steps and last.ckpt: the run's one tested checkpoint is its final one.
 trainer:
   max_steps: 400
@@ -41,6 +42,7 @@ model:
 data:
   init_args:
     root: data/study/corl2017
+    val_files: 6
     batch_size: 64
     num_workers: 1
     augment: false

@@ -1,8 +1,8 @@
 # gazeattn synth --config configs/study/synth.yaml (the first stage of configs/study/pipeline.yaml, `make study`)
 # The demo's synthetic world (configs/demo/synth.yaml: the same town seed, camera, mount, gaze recordings and
 # evaluation files) with 4x its CoRL2017 training files: SeqTrain 240 files of 200 frames (48,000 frames, all
-# Town01), SeqVal 6 files (3 Town01, 3 Town02) as the demo's. The study trains its agents on the first 15, 60
-# and 240 of these files (DrivingDataModule's train_files: each smaller set inside the larger ones).
+# Town01) and the demo's 6 held-out validation files after them, SeqVal 6 files (3 Town01, 3 Town02) as the
+# demo's. The study trains its agents on the first 15, 60 and 240 of these files (DrivingDataModule's train_files: each smaller set inside the larger ones).
 out: data/study
 seed: 0
 workers: 2
@@ -36,6 +36,7 @@ cil:
   balance_turns: true   # every command well represented (as the demo's)
   train:
     - {town: Town01, files: 240}   # 48,000 frames: the study's largest size, 4x the demo's 12,000
+    - {town: Town01, files: 6}     # 1,200 more, SeqTrain's last 6 files: the agents' validation (val_files: 6)
   val:
     - {town: Town01, files: 3}
     - {town: Town02, files: 3}

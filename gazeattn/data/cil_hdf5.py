@@ -29,9 +29,12 @@ STEER, GAS, BRAKE, POS_X, POS_Y, SPEED_KMH, GAME_TIME, COMMAND = 0, 1, 2, 8, 9, 
 REQUIRED = (STEER, GAS, BRAKE, SPEED_KMH, COMMAND)  # a NaN in any of these skips the row
 
 
-def split_files(folder: str | os.PathLike, first: int | None = None) -> list[Path]:
-    """The `data_*.h5` files of a split folder in their numeric order; `first`: only the first that many (so a
-    smaller set is a subset of a larger one), a DataError naming the folder when it holds fewer."""
+def split_files(folder: str | os.PathLike, first: int | None = None, hold_out: int = 0,
+                held_out: bool = False) -> list[Path]:
+    """The `data_*.h5` files of a split folder in their numeric order; `hold_out`: its last that many files are
+    set aside (a validation set carved from the training split), `held_out` gives them instead of the rest;
+    `first`: only the first that many of the rest (so a smaller set is a subset of a larger one); a DataError
+    naming the folder when it holds fewer."""
     folder = Path(folder)
     if not folder.is_dir():
         raise DataError(folder, "CIL split folder not found")
@@ -44,12 +47,19 @@ def split_files(folder: str | os.PathLike, first: int | None = None) -> list[Pat
         return (int(m.group(1)) if m else -1, p.name)
 
     files = sorted(files, key=number)
+    if hold_out < 0 or hold_out >= len(files):
+        raise DataError(folder, f"val_files: {hold_out} files to hold out for validation, but the split holds "
+                                f"{len(files)} data_*.h5 files (give 0 to {len(files) - 1})")
+    if held_out:
+        return files[len(files) - hold_out:] if hold_out else []
+    files = files[: len(files) - hold_out]
+    besides = f" besides the {hold_out} held out for validation (val_files)" if hold_out else ""
     if first is not None:
         if first < 1:
             raise DataError(folder, f"train_files: the first {first} files asked for, give at least 1")
         if first > len(files):
             raise DataError(folder, f"train_files: the first {first} files asked for, but the split holds only "
-                                    f"{len(files)} data_*.h5 files")
+                                    f"{len(files)} data_*.h5 files{besides}")
         files = files[:first]
     return files
 
@@ -164,13 +174,13 @@ class CILIndex:
 
 def index_split(
     folder: str | os.PathLike, speed_factor: float = 25.0, gap_factor: float = 3.0, max_jump: float = 10.0,
-    first_files: int | None = None,
+    first_files: int | None = None, hold_out: int = 0, held_out: bool = False,
 ) -> CILIndex:
     """Scan a CIL split folder once: shapes checked, targets read, episodes found, NaN rows counted and warned;
-    `first_files`: only the split's first that many files (`split_files`)."""
+    `first_files`, `hold_out`, `held_out`: which of the split's files (`split_files`)."""
     if speed_factor <= 0:
         raise ValueError(f"speed_factor: must be > 0, got {speed_factor}")
-    files = split_files(folder, first_files)
+    files = split_files(folder, first_files, hold_out, held_out)
     tables, hires = [], []
     for path in files:
         table, has = _read_file_meta(path)

@@ -100,7 +100,9 @@ class DrivingDataset(Dataset):
 
 
 class DrivingDataModule(ResumableTraining, LightningDataModule):
-    """CoRL2017 driving data for the agents; validation is the test split (the paper evaluates on it)."""
+    """CoRL2017 driving data for the agents. Validation is a folder (`val_split`; by default the test split, which
+    the paper validates on) or, with `val_files`, the training split's last files held out of training, so that
+    lengths, schedules and weights are chosen without reading the test split."""
 
     def __init__(
         self,
@@ -118,13 +120,16 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
         convert_on: ConvertOn = "auto",
         towns: dict[str, str] | None = None,
         train_files: int | None = None,
+        val_files: int = 0,
     ) -> None:
         """root: the folder holding the splits; attention_root: the sidecars (default `<root>/attention`);
         convert_on: where frames are converted to float and masked (device, loader, or auto: by the device);
         towns: {file-name pattern: town} of the evaluation files, for per-town test errors (default: the files'
         `town` attribute, which the synthetic world writes; the released CoRL2017 files have none);
         train_files: train on the training split's first N files only (in their sorted order, so a smaller
-        set is a subset of a larger one; default: all), the val and test splits whole (the study's sizes)."""
+        set is a subset of a larger one; default: all), the val and test splits whole (the study's sizes);
+        val_files: validate on the training split's last N files (in their sorted order), held out of training
+        whatever train_files says (`val_split` is then unused); 0: validate on `val_split`."""
         super().__init__()
         check_input(input)
         if convert_on not in ("auto", "device", "loader"):
@@ -135,6 +140,8 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
             raise ValueError(f"batch_size >= 1 and num_workers >= 0 expected, got {batch_size}, {num_workers}")
         if train_files is not None and train_files < 1:
             raise ValueError(f"train_files: expected >= 1 or null (all the files), got {train_files}")
+        if val_files < 0:
+            raise ValueError(f"val_files: expected >= 0 (0: validate on val_split), got {val_files}")
         self.save_hyperparameters()
         self.root = Path(root)
         self.attention_root = Path(attention_root) if attention_root else self.root / "attention"
@@ -154,11 +161,13 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
             self._mean_map_tensors[str(device)] = torch.from_numpy(self.mean_map()).to(device)
         return self._mean_map_tensors[str(device)]
 
-    def dataset(self, split: str, train: bool = False) -> DrivingDataset:
-        """The dataset of one split folder with this module's input, masks and (for training) augmentation."""
+    def dataset(self, split: str, train: bool = False, held_out: bool = False) -> DrivingDataset:
+        """The dataset of one split folder with this module's input, masks and (for training) augmentation;
+        `held_out`: the training split's last `val_files` files (the carved validation set)."""
         hp = self.hparams
+        carved = hp.val_files if split == hp.train_split else 0  # the held-out files are never trained on
         index = index_split(self.root / split, speed_factor=hp.speed_factor,
-                            first_files=hp.train_files if train else None)
+                            first_files=hp.train_files if train else None, hold_out=carved, held_out=held_out)
         attention = AttentionMaps(index, self.attention_root, split) if hp.input in ATTENTION_INPUTS else None
         if hp.input == "baseline":
             self.mean_map()  # read (and checked) at setup, before any batch
@@ -177,11 +186,12 @@ class DrivingDataModule(ResumableTraining, LightningDataModule):
     def setup(self, stage: str) -> None:
         """Index the splits the stage needs (fit: train and val; validate: val; test: test)."""
         hp = self.hparams
-        wanted = {"fit": [("train", hp.train_split, True), ("val", hp.val_split, False)],
-                  "validate": [("val", hp.val_split, False)], "test": [("test", hp.test_split, False)]}
-        for name, split, train in wanted.get(stage, []):
+        val = (hp.train_split, False, True) if hp.val_files else (hp.val_split, False, False)
+        wanted = {"fit": [("train", (hp.train_split, True, False)), ("val", val)],
+                  "validate": [("val", val)], "test": [("test", (hp.test_split, False, False))]}
+        for name, (split, train, held_out) in wanted.get(stage, []):
             if name not in self.datasets:
-                self.datasets[name] = self.dataset(split, train)
+                self.datasets[name] = self.dataset(split, train, held_out)
 
     def converts_in_loader(self) -> bool:
         """Whether the loaders deliver the agents' batches (else uint8 ones, converted after the transfer).

@@ -102,6 +102,7 @@ def build_agents(keys: list[str], gaze: str | None, gaze_cache: str | None,
     from gazeattn.driving.checkpoint_agent import CheckpointAgent
 
     online = OnlineAttention.from_run(gaze, gaze_cache) if gaze is not None else None
+    runs = {key: CheckpointAgent.from_run(key, online) for key in keys if key not in ("expert", "blind")}
     agents: dict[str, Agent] = {}
     for key in keys:
         if key == "expert":
@@ -111,10 +112,17 @@ def build_agents(keys: list[str], gaze: str | None, gaze_cache: str | None,
                 raise GazeattnError("corl2017: the blind agent needs the CoRL2017 root (its SeqTrain's means)")
             from gazeattn.data.cil_hdf5 import index_split
             from gazeattn.data.command_means import command_means
+            from gazeattn.runs import run_val_files
 
-            agents[key] = BlindAgent.from_table(command_means(index_split(Path(corl2017) / "SeqTrain", speed_factor)))
+            # fit on the frames the agents trained on: SeqTrain less the files they held out for validation
+            held_out = {run_val_files(run) for run in runs}
+            if len(held_out) > 1:
+                raise GazeattnError(f"agents: their runs hold out different val_files ({sorted(held_out)}): "
+                                    "the blind agent's SeqTrain would match none of them")
+            index = index_split(Path(corl2017) / "SeqTrain", speed_factor, hold_out=next(iter(held_out), 0))
+            agents[key] = BlindAgent.from_table(command_means(index))
         else:
-            agents[key] = CheckpointAgent.from_run(key, online)
+            agents[key] = runs[key]
     return agents
 
 

@@ -92,12 +92,15 @@ def blind_rows(
     towns: Mapping[str, str] | None = None,
     weights: Sequence[float] = CODEVILLA_WEIGHTS,
     train_files: int | None = None,
+    hold_out: int = 0,
 ) -> list[dict[str, object]]:
-    """Table II rows of both blind predictors (fit on `train_split`, its first `train_files` files where given, as
-    the agents of a study size; scored on `test_split`): one per predictor and group (town "all", then each
-    town), with agent, seed "", step 0, town, frames and the metrics."""
+    """Table II rows of both blind predictors (fit on `train_split` less its last `hold_out` files (the agents'
+    carved validation set), its first `train_files` files where given, as the agents of a study size; scored on
+    `test_split`): one per predictor and group (town "all", then each town), with agent, seed "", step 0, town,
+    frames and the metrics."""
     root = Path(root)
-    means = command_means(index_split(root / train_split, speed_factor=speed_factor, first_files=train_files))
+    means = command_means(index_split(root / train_split, speed_factor=speed_factor, first_files=train_files,
+                                      hold_out=hold_out))
     test = index_split(root / test_split, speed_factor=speed_factor)
     rows: list[dict[str, object]] = []
     for agent in BLIND_AGENTS:
@@ -108,3 +111,18 @@ def blind_rows(
             rows.append({"agent": agent, "seed": "", "step": 0, "town": town, "frames": len(rows_of),
                          **score(preds[rows_of], test.target[rows_of], test.command[rows_of], weights)})
     return rows
+
+
+def blind_validation_errors(root: str | os.PathLike, hold_out: int = 0, train_split: str = "SeqTrain",
+                            val_split: str = "SeqVal", speed_factor: float = 25.0, train_files: int | None = None,
+                            weights: Sequence[float] = CODEVILLA_WEIGHTS) -> dict[str, float]:
+    """`blind_mean`'s errors ({mse, mae, ...}) on the split the agents validated on, the floor of their curves:
+    the training split's last `hold_out` files (their carved validation set) or, without them, `val_split`."""
+    root = Path(root)
+    means = command_means(index_split(root / train_split, speed_factor=speed_factor, first_files=train_files,
+                                      hold_out=hold_out))
+    val = (index_split(root / train_split, speed_factor=speed_factor, hold_out=hold_out, held_out=True) if hold_out
+           else index_split(root / val_split, speed_factor=speed_factor))
+    rows = np.flatnonzero(val.valid)
+    preds = predict(means, val.command[rows])
+    return score(preds, val.target[rows], val.command[rows], weights)

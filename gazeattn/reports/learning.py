@@ -17,10 +17,11 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
-from gazeattn.reports.blind import BLIND_AGENTS
+from gazeattn.reports.blind import BLIND_AGENTS, blind_validation_errors
 from gazeattn.reports.table2 import REFERENCE
 from gazeattn.stats import (
     SUPPORTED,
@@ -53,6 +54,7 @@ class Learning:
     seeds: dict[str, int]
     rows: dict[str, dict[str, Estimate | float | None]]
     versus: dict[str, dict[str, Comparison | None]] = field(default_factory=dict)
+    curves_on: str = "test split"  # what the validation curves were measured on, in words
 
     def verdict(self) -> str | None:
         """The verdict on "FAST learns faster" (`combine` of the JUDGED comparisons; undecided, not supported, where
@@ -90,10 +92,31 @@ def _steps(curves: Sequence[Curve], threshold: float | None) -> Estimate | float
     return threshold_interval(curves, threshold)
 
 
+@dataclass(frozen=True)
+class CurveSplit:
+    """What the agents' validation curves were measured on: `words` ("test" or "validation") and the image-blind
+    floor there ({mse, mae}: Table II's on the test split, else the carved validation files')."""
+
+    words: str
+    split: str  # the curves' frames in words, for the learning-speed table
+    floor: Mapping[str, float]
+
+
+def curve_split(cil_root: str | Path, hold_out: int, test_floor: Mapping[str, float], speed_factor: float = 25.0,
+                train_files: int | None = None) -> CurveSplit:
+    """The split of the curves of agents that held out `hold_out` training files for validation (0: the test
+    split, whose floor is Table II's `test_floor`)."""
+    if not hold_out:
+        return CurveSplit("test", "test split", test_floor)
+    floor = blind_validation_errors(cil_root, hold_out, speed_factor=speed_factor, train_files=train_files)
+    return CurveSplit("validation", f"the last {hold_out} training files, held out", floor)
+
+
 def build(curves: Mapping[str, Sequence[Sequence[tuple[int, float]]]], blind_mae: float | None = None,
-          reference: str = REFERENCE, fast: str = FAST) -> Learning:
+          reference: str = REFERENCE, fast: str = FAST, curves_on: str = "test split") -> Learning:
     """Learning speed of each agent's curves ({agent: [one (step, value) list per seed]}, MAE); `blind_mae`: the
-    image-blind floor (no floor threshold without it); thresholds from `reference`'s curves."""
+    image-blind floor on the curves' split (no floor threshold without it); thresholds from `reference`'s curves;
+    `curves_on`: that split in words."""
     runs = {a: [as_curve(c) for c in cs if len(c) >= 2] for a, cs in curves.items() if a not in BLIND_AGENTS}
     whole = {a for a, cs in curves.items() if a in runs and len(runs[a]) == len(cs)}  # no seed's curve left out
     runs = {a: cs for a, cs in runs.items() if cs}
@@ -107,7 +130,7 @@ def build(curves: Mapping[str, Sequence[Sequence[tuple[int, float]]]], blind_mae
         area = area_interval(cs) if len(cs) > 1 else area_under_curve(*cs[0])
         rows[agent] = {"raw_final": _steps(cs, thresholds.get("raw_final")),
                        "floor": _steps(cs, thresholds.get("floor")), "area": area}
-    learning = Learning(thresholds, {a: len(cs) for a, cs in runs.items()}, rows)
+    learning = Learning(thresholds, {a: len(cs) for a, cs in runs.items()}, rows, curves_on=curves_on)
     if fast in runs:
         for other, cs in runs.items():
             if other == fast:
@@ -159,7 +182,7 @@ def markdown(learning: Learning) -> str:
     for agent, row in learning.rows.items():
         lines.append("| " + " | ".join([agent, str(learning.seeds[agent]), _steps_cell(row["raw_final"]),
                                         _steps_cell(row["floor"]), _area_cell(row["area"])]) + " |")
-    text = ("Learning speed from the validation curves (test split; mean over seeds with its 95% interval, "
+    text = (f"Learning speed from the validation curves ({learning.curves_on}; mean over seeds with its 95% interval, "
             "percentile bootstrap over seeds)\n\n" + "\n".join(lines) + "\n")
     if learning.versus:
         head = ["dual against", "area (relative)", "steps to raw's final MAE", "steps to the floor threshold"]

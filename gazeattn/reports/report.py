@@ -38,6 +38,7 @@ from gazeattn.reports.table2 import (
     blind_table_rows,
     collect,
     comparisons,
+    held_out_files,
     seed_values,
     summarise,
     towns_of,
@@ -458,21 +459,27 @@ def report(
     gaze = table1.build([logs / r for r in gaze_runs])
     table1_md = table1.write(gaze, out / "table1.md")
     runs = [logs / agent_run.format(agent=a, seed=s) for a in agents for s in seeds]
-    rows = collect(runs) + blind_table_rows(cil_root, speed_factor)
+    rows = collect(runs)
+    rows += blind_table_rows(cil_root, speed_factor, hold_out=held_out_files(rows))
     versus = comparisons(rows)
     table2_md = write_table(rows, out / "table2.md", versus)
     summary = {str(e["agent"]): e for e in summarise(rows)}
     per_town = {t: {str(e["agent"]): e for e in summarise(rows, t)} for t in towns_of(rows)}
 
     blind = summary[BLIND_AGENTS[0]]
+    on = learning.curve_split(cil_root, held_out_files(rows), {m: float(blind[f"{m}_mean"]) for m in ("mse", "mae")},
+                              speed_factor)
     curves = {}
-    for column, name in (("mae", "fig7_test_mae.png"), ("mse", "fig7_test_mse.png")):
+    tag = "test" if on.words == "test" else "val"
+    fig7 = {column: f"fig7_{tag}_{column}.png" for column in ("mae", "mse")}
+    for column, name in fig7.items():
         curves[column] = {a: [read_curve(logs / agent_run.format(agent=a, seed=s), column) for s in seeds]
                           for a in agents}
-        figures.figure_curves(curves[column], out / name, ylabel=f"test task-weighted {column.upper()}",
-                              title=f"Test {column.upper()} during training (mean over seeds; band: min to max)",
-                              levels={"image-blind (per-command mean)": float(blind[f"{column}_mean"])})
-    speed = learning.build(curves["mae"], float(blind["mae_mean"]))
+        figures.figure_curves(curves[column], out / name, ylabel=f"{on.words} task-weighted {column.upper()}",
+                              title=f"{on.words.capitalize()} {column.upper()} during training (mean over seeds; "
+                                    "band: min to max)",
+                              levels={"image-blind (per-command mean)": float(on.floor[column])})
+    speed = learning.build(curves["mae"], float(on.floor["mae"]), curves_on=on.split)
     image, attention, mean_map = _mask_example(cil_root, mask_split, mask_frame,
                                                None if attention_root is None else Path(attention_root))
     figures.figure_masks(image, attention, mean_map, lam, out / "fig4_masks.png")
@@ -504,9 +511,9 @@ def report(
         *(drive_section(logs / drive_run, out, summary) if drive_run else []),
         *(attribution_section(out / attribution, out) if attribution else []),
         "## Figures", "",
-        "Figure 7: test MAE of the agents during training (the line: the mean over seeds; the band: the seeds' "
-        "range, min to max, at each validation); dashed: the image-blind predictor", "",
-        "![Figure 7](fig7_test_mae.png)", "", "![Figure 7, MSE](fig7_test_mse.png)", "",
+        f"Figure 7: {on.words} MAE of the agents during training (the line: the mean over seeds; the band: the "
+        "seeds' range, min to max, at each validation); dashed: the image-blind predictor", "",
+        f"![Figure 7]({fig7['mae']})", "", f"![Figure 7, MSE]({fig7['mse']})", "",
         f"Figure 4: one driving frame raw, soft (lambda {lam:g}), hard and baseline masked", "",
         "![Figure 4](fig4_masks.png)", "",
         "Figure 5: ground-truth (top) and predicted (bottom) attention on test frames", "",

@@ -48,6 +48,7 @@ from gazeattn.reports.table2 import (
     blind_table_rows,
     collect,
     comparisons,
+    held_out_files,
     summarise,
     write_table,
 )
@@ -75,6 +76,7 @@ class Size:
     curves: dict[str, list[list[tuple[int, float]]]]
     speed: learning.Learning
     claims: list[ClaimEvidence]
+    curves_on: learning.CurveSplit | None = None  # the curves' split and its floor (None: not built from runs)
 
     @property
     def label(self) -> str:
@@ -112,7 +114,8 @@ def build_size(files: int, agents: Sequence[str], seeds: Sequence[int], logs: Pa
     """Table II's rows and comparisons, the curves, the learning speed and the agents' claims of one size (the runs
     `agent_run` names with train_files=files); the image-blind floor fit on the same first `files` files."""
     runs = {a: [logs / agent_run.format(train_files=files, agent=a, seed=s) for s in seeds] for a in agents}
-    rows = collect([r for a in agents for r in runs[a]]) + blind_table_rows(cil_root, speed_factor, files)
+    rows = collect([r for a in agents for r in runs[a]])
+    rows += blind_table_rows(cil_root, speed_factor, files, held_out_files(rows))
     frames = _trained(rows, "train_frames")
     if len(frames) > 1:
         raise DataError(logs / agent_run.format(train_files=files, agent="*", seed="*"),
@@ -120,9 +123,12 @@ def build_size(files: int, agents: Sequence[str], seeds: Sequence[int], logs: Pa
     versus = comparisons(rows)
     summary = {str(e["agent"]): e for e in summarise(rows)}
     curves = {a: [read_curve(run, "mae") for run in runs[a]] for a in agents}
-    speed = learning.build(curves, float(summary[BLIND_AGENTS[0]]["mae_mean"]))
+    blind = summary[BLIND_AGENTS[0]]
+    on = learning.curve_split(cil_root, held_out_files(rows), {m: float(blind[f"{m}_mean"]) for m in ("mse", "mae")},
+                              speed_factor, files)
+    speed = learning.build(curves, float(on.floor["mae"]), curves_on=on.split)
     return Size(files, float(frames[0]) if frames else None, rows, versus, summary, curves, speed,
-                agent_claims(versus, speed))
+                agent_claims(versus, speed), on)
 
 
 def _comparison(size: Size, key: str) -> Comparison | None:
@@ -352,10 +358,11 @@ def study_report(
     _write_versus_csv(built, agents, out / "versus_size.csv")
     per_size = []
     for size in built:
-        blind = float(size.summary[BLIND_AGENTS[0]]["mae_mean"])
-        figures.figure_curves(size.curves, out / f"fig7_{size.slug}.png", ylabel="test task-weighted MAE",
-                              title=f"Test MAE during training, {size.label} (mean over seeds; band: min to max)",
-                              levels={"image-blind (per-command mean)": blind})
+        on = size.curves_on
+        figures.figure_curves(size.curves, out / f"fig7_{size.slug}.png", ylabel=f"{on.words} task-weighted MAE",
+                              title=f"{on.words.capitalize()} MAE during training, {size.label} (mean over seeds; "
+                                    "band: min to max)",
+                              levels={"image-blind (per-command mean)": float(on.floor["mae"])})
         steps = _trained(size.rows, "step")
         table2_md = write_table(size.rows, out / f"table2_{size.slug}.md", size.versus)
         per_size += [

@@ -36,6 +36,7 @@ from gazeattn.runs import (
     TEST_FRAMES,
     read_table2_rows,
     read_test_frames,
+    run_val_files,
 )
 from gazeattn.runs import TABLE2_METRICS as METRICS
 from gazeattn.stats import TOO_FEW, Comparison, claim_words, compare
@@ -207,11 +208,21 @@ def blind_fraction(entry: Mapping[str, object], blind: Mapping[str, object]) -> 
     return float(entry["mae_mean"]) / float(blind["mae_mean"])
 
 
-def blind_table_rows(cil_root: str | Path, speed_factor: float = 25.0,
-                     train_files: int | None = None) -> list[dict[str, object]]:
-    """Table II rows of the image-blind predictors (gazeattn.reports.blind; fit on the training split's first
-    `train_files` files where given): the whole test split and each town."""
-    rows = blind_rows(cil_root, speed_factor=speed_factor, train_files=train_files)
+def held_out_files(rows: Sequence[Mapping[str, object]]) -> int:
+    """The training files the agents of `rows` held out for validation (their runs' `val_files`), so that the
+    image-blind floor is fit on the frames they trained on; a DataError where their runs differ."""
+    counts = {str(r["run"]): run_val_files(r["run"]) for r in rows if r.get("run")}
+    if len(set(counts.values())) > 1:
+        listed = ", ".join(f"{run}: {n}" for run, n in sorted(counts.items()))
+        raise DataError(next(iter(counts)), f"data.init_args.val_files differs between the agents' runs ({listed})")
+    return next(iter(counts.values()), 0)
+
+
+def blind_table_rows(cil_root: str | Path, speed_factor: float = 25.0, train_files: int | None = None,
+                     hold_out: int = 0) -> list[dict[str, object]]:
+    """Table II rows of the image-blind predictors (gazeattn.reports.blind; fit on the training split less its
+    `hold_out` validation files, its first `train_files` files where given): the whole test split and each town."""
+    rows = blind_rows(cil_root, speed_factor=speed_factor, train_files=train_files, hold_out=hold_out)
     return [{k: v for k, v in r.items() if k != "frames"} for r in rows]
 
 
@@ -355,7 +366,7 @@ def table2(runs: list[Path] | None = None, out: Path = Path("reports/table2.md")
         raise DataError("runs", "give at least one run folder")
     rows = collect(runs)
     if cil_root is not None:
-        rows += blind_table_rows(cil_root, speed_factor)
+        rows += blind_table_rows(cil_root, speed_factor, hold_out=held_out_files(rows))
     text = write_table(rows, out)
     print(text, end="")
     return text

@@ -1,4 +1,5 @@
-"""AgentTask: trains a CIL or dual-branch agent on driving batches; validation on the test split every N steps.
+"""AgentTask: trains a CIL or dual-branch agent on driving batches, validating every N steps on the data module's
+validation split (held-out training files, or the test split as the paper did: DrivingDataModule's `val_files`).
 
 Loss: the task-weighted MSE of the command's head (`gazeattn.metrics.control`), Adam (lr 2e-4 as the
 paper), an optional step decay. Validation and test log the task-weighted MSE and MAE and the per-task

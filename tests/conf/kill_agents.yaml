@@ -1,4 +1,5 @@
-# tests/conf/kill_pipeline.yaml's agents: a checkpoint every 2 steps, so that a kill mid-fit resumes mid-fit.
+# tests/conf/kill_pipeline.yaml's agents: a checkpoint every 2 steps, so that a kill mid-fit resumes mid-fit; the
+# tiny SeqTrain's last file their validation.
 trainer:
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
@@ -6,3 +7,6 @@ trainer:
         every_n_train_steps: 2
         save_last: true
         save_top_k: 1
+data:
+  init_args:
+    val_files: 1

@@ -12,7 +12,7 @@ stages:
       --recordings.sets '[{{prefix: Town01_s01, town: Town01, subject: s01, episodes: 2}},
       {{prefix: Town01_val_s01, town: Town01, subject: s01, episodes: 1}},
       {{prefix: Town01_test_s02, town: Town01, subject: s02, episodes: 1}}]'
-      --cil.frames_per_file 16 --cil.chunk_files 1 --cil.train '[{{town: Town01, files: 2}}]'
+      --cil.frames_per_file 16 --cil.chunk_files 1 --cil.train '[{{town: Town01, files: 2}}, {{town: Town01, files: 1}}]'
       --cil.val '[{{town: Town01, files: 1}}, {{town: Town02, files: 1}}]'
     done: ["{data}/recordings", "{data}/corl2017/SeqTrain", "{data}/corl2017/SeqVal"]
   - name: prepare
@@ -35,7 +35,7 @@ stages:
     run_name: agents/raw/seed{seed}
     args: [--seed_everything, "{seed}", --data.init_args.root, "{data}/corl2017", --trainer.max_steps, "4",
            --trainer.val_check_interval, "2", --trainer.enable_progress_bar, "false", --data.init_args.batch_size, "8",
-           --data.init_args.num_workers, "0"]
+           --data.init_args.num_workers, "0", --data.init_args.val_files, "1"]
     foreach: {seed: [1, 2]}
   - name: table1
     after: [gaze]
