@@ -15,6 +15,9 @@ Two places to turn stored frames into the agents' batch (float32 in [0, 1], mask
   shared memory.
 
 Both give the same values, bit for bit (tests/test_driving_datamodule.py; benchmarks/bench_driving_loader.py).
+
+The `gaze` input (the gaze-guided agents of gazeattn.models.gaze_agents) sees the raw frame and the map itself:
+`attention` (B, 1, 88, 200) float32, the sidecar map rescaled to [0, 1] by its maximum as the masks read it.
 """
 
 from __future__ import annotations
@@ -29,10 +32,12 @@ from torch import Tensor
 from gazeattn import masks
 from gazeattn.data.shared_memory import FloatBatch, shared_tensors
 
-Input = Literal["raw", "hard", "soft", "baseline", "dual", "dual_raw"]
+Input = Literal["raw", "hard", "soft", "baseline", "dual", "dual_raw", "gaze"]
 INPUTS = get_args(Input)
-ATTENTION_INPUTS = ("hard", "soft", "dual")  # the inputs masked with the predicted attention maps
-UNMASKED_INPUTS = ("raw", "dual_raw")  # dual_raw: the dual-branch net with the raw frame on both stacks (capacity control)
+ATTENTION_INPUTS = ("hard", "soft", "dual", "gaze")  # the inputs that read the predicted attention maps
+# the frames left raw; dual_raw: the dual-branch net with the raw frame on both stacks (capacity control); gaze: the
+# raw frame beside its map
+UNMASKED_INPUTS = ("raw", "dual_raw", "gaze")
 SCALE = np.float32(1.0 / 255.0)  # uint8 frames to [0, 1]
 IMAGE_KEYS = ("image",)  # (B, H, W, 3) uint8 arrays, delivered as (B, 3, H, W) channels-last views
 CHUNK = 2  # frames converted and masked together in the loader: with their temporaries they stay in the L2 cache
@@ -72,6 +77,18 @@ def frames_to_float(image: Tensor) -> Tensor:
     return image.to(torch.float32).mul_(float(SCALE))
 
 
+def unit_maps(attention):
+    """Maps (B, H, W) as float32 in [0, 1] rescaled by each one's maximum (a zero map stays zero), NumPy or torch:
+    F as `gazeattn.masks` reads it, bit for bit (float32 division of the same values)."""
+    if isinstance(attention, np.ndarray):
+        maps = attention.astype(np.float32)
+        peak = maps.reshape(len(maps), -1).max(axis=1).reshape(-1, 1, 1)
+        return np.divide(maps, np.where(peak > 0, peak, np.float32(1)), out=maps)
+    maps = attention.to(torch.float32)
+    peak = maps.flatten(1).amax(1).reshape(-1, 1, 1)
+    return maps / torch.where(peak > 0, peak, torch.ones_like(peak))
+
+
 def check_input(input: str, attention: object = True, mean_map: object = True) -> None:
     """ValueError unless `input` is one of INPUTS and has what it masks with (attention maps, the mean map G)."""
     if input not in INPUTS:
@@ -99,8 +116,9 @@ def to_model_batch(batch: dict[str, Tensor], input: Input = "raw", lam: float = 
                    mean_map: Tensor | None = None) -> dict[str, Tensor]:
     """The agents' batch (docs/design.md) of a loader batch, on the batch's device: `image` float in [0, 1],
     masked as `input` says (hard, soft with `lam`, baseline with the mean map G (H, W)); `dual` adds the hard
-    mask as `image_masked` and keeps `image` raw; `dual_raw` gives the raw frames as both (one tensor).
-    `attention` is used up. The values are those of
+    mask as `image_masked` and keeps `image` raw; `dual_raw` gives the raw frames as both (one tensor); `gaze` the
+    raw frames and `attention` (B, 1, H, W) float32 (`unit_maps`). Other inputs use `attention` up. The values are
+    those of
     `gazeattn.masks` on the float frames, bit for bit."""
     batch = dict(batch)
     attention = batch.pop("attention", None)
@@ -114,14 +132,17 @@ def to_model_batch(batch: dict[str, Tensor], input: Input = "raw", lam: float = 
     elif input == "dual_raw":
         batch["image"] = batch["image_masked"] = frames
     else:
-        batch["image"] = frames if input == "raw" else mask_frames(input, frames, attention, lam, mean_map, frames)
+        batch["image"] = frames if input in UNMASKED_INPUTS else mask_frames(input, frames, attention, lam, mean_map,
+                                                                            frames)
+    if input == "gaze":
+        batch["attention"] = unit_maps(attention)[:, None]
     return batch
 
 
 class ModelBatchCollate:
     """A collate_fn giving the agents' batch from the loader: `to_model_batch(collate(samples))`, bit for bit,
     but computed in the worker, CHUNK frames at a time (converted to float, then masked in place, dual: into
-    `image_masked`, while they are still in the cache), with NumPy into `FloatBatch`es."""
+    `image_masked`, while they are still in the cache), with NumPy into `FloatBatch`es; gaze: the maps beside."""
 
     def __init__(self, input: Input = "raw", lam: float = 0.5, mean_map: np.ndarray | None = None) -> None:
         check_input(input, mean_map=mean_map)
@@ -131,7 +152,10 @@ class ModelBatchCollate:
         arrays = SampleBatch.stack(samples).arrays
         images, attention = arrays["image"], arrays.get("attention")
         check_input(self.input, attention, self.mean_map)
-        rest = collate(SampleBatch({k: v for k, v in arrays.items() if k not in ("image", "attention")}))
+        rest = {k: v for k, v in arrays.items() if k not in ("image", "attention")}
+        if self.input == "gaze":
+            rest["attention"] = unit_maps(attention)[:, None]
+        rest = collate(SampleBatch(rest))
         raw = FloatBatch(images.shape, CHUNK)
         masked = FloatBatch(images.shape, CHUNK) if self.input == "dual" else raw
         for a, b in [(start, min(start + CHUNK, len(images))) for start in range(0, len(images), CHUNK)]:

@@ -5,13 +5,16 @@ Input of a step: `obs["rgb"]` (88, 200, 3) uint8 as the CoRL2017 frame, the spee
 into the agents' batch by `gazeattn.data.driving_batch.to_model_batch` (frames to float, masked by `mask_frames`
 with the attention map and lam; dual: `image_masked`; dual_raw: the raw frame on both stacks). Hard, soft and
 dual agents get the map from the gaze model in the loop (`OnlineAttention`), baseline the mean map G stored
-beside the sidecars it trained with. Controls: the net's steer, throttle, brake, clipped to the action space.
+beside the sidecars it trained with. The gaze-guided nets (gazeattn.models.gaze_agents) that read the map at test
+(GMD, ViSaRL: the `gaze` input; AGIL: `dual`) get it from the gaze model too; those whose gaze is train-only (CGL,
+GABRIL, GRIL) drive on the raw frame alone (`loop_input`), with no gaze model. Controls: the net's steer, throttle, brake, clipped to the action space.
 `act_batch` does the same for the observations of several episodes (slots) in one call of the gaze model and
 one of the net, each row what `act` gives for it alone (the net through `gazeattn.models.batch_invariant`).
 """
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -21,16 +24,30 @@ import torch
 from gazeattn.data.driving_batch import ATTENTION_INPUTS, INPUTS, to_model_batch
 from gazeattn.data.sidecars import read_mean_map
 from gazeattn.driving.attention import OnlineAttention
-from gazeattn.driving.loading import load_run_model
+from gazeattn.driving.loading import RunConfig, load_run_model
 from gazeattn.errors import DataError, GazeattnError
 from gazeattn.models.batch_invariant import batch_invariant
 from gazeattn.precision import BF16, precision_for
 
-__all__ = ["CheckpointAgent", "AGENT_MODELS", "AGENT_TASK"]
+__all__ = ["CheckpointAgent", "AGENT_MODELS", "AGENT_TASK", "loop_input"]
 
-AGENT_MODELS = ("gazeattn.models.cil.CIL", "gazeattn.models.cil.DualBranchCIL")
+GAZE_AGENTS = ("GMDCIL", "AGILCIL", "ViSaRLCIL", "CGLCIL", "GABRILCIL", "GRILCIL")
+AGENT_MODELS = ("gazeattn.models.cil.CIL", "gazeattn.models.cil.DualBranchCIL",
+                *(f"gazeattn.models.gaze_agents.{name}" for name in GAZE_AGENTS))
 AGENT_TASK = ("gazeattn.tasks.AgentTask", "gazeattn.tasks.agent.AgentTask")
 LOW, HIGH = np.array([-1.0, 0.0, 0.0], np.float32), np.array([1.0, 1.0, 1.0], np.float32)
+
+
+def loop_input(cfg: RunConfig) -> str:
+    """The input a run's agent sees in the loop: its training input, or raw for a net whose gaze is train-only
+    (`gaze_at_test` False: it needs no attention map, so no gaze model)."""
+    input = str(cfg.data_args.get("input", "raw"))
+    module, _, name = cfg.model_class.rpartition(".")
+    try:
+        cls = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError, ValueError):
+        raise DataError(cfg.path, f"class_path {cfg.model_class!r} is not importable") from None
+    return input if getattr(cls, "gaze_at_test", True) else "raw"
 
 
 class CheckpointAgent:
@@ -54,16 +71,16 @@ class CheckpointAgent:
     @classmethod
     def from_run(cls, run: str | Path, gaze: OnlineAttention | None = None) -> CheckpointAgent:
         """The agent of an AgentTask run folder (model from config.yaml, weights of its checkpoint, weights_only);
-        `gaze`: the gaze model in the loop, for the hard, soft and dual agents."""
+        `gaze`: the gaze model in the loop, for the agents that read attention maps at test."""
         model, cfg = load_run_model(run, AGENT_MODELS)
         if cfg.task_class not in AGENT_TASK:
             raise DataError(cfg.path, f"model.class_path is {cfg.task_class or 'missing'}, expected AgentTask")
-        input = str(cfg.data_args.get("input", "raw"))
+        input = loop_input(cfg)
         mean_map = None
         if input == "baseline":
             root = cfg.resolve(cfg.data_args.get("attention_root")) or cfg.resolve(cfg.data_args.get("root")) / "attention"
             mean_map = read_mean_map(root)
-        name = str(cfg.task_args.get("agent") or input)
+        name = str(cfg.task_args.get("agent") or cfg.data_args.get("input", "raw"))
         return cls(model, input, name, cfg.seed, float(cfg.data_args.get("lam", 0.5)),
                    float(cfg.data_args.get("speed_factor", 25.0)), gaze, mean_map, str(run))
 

@@ -33,19 +33,27 @@ def _fc(n_in: int, n_out: int, dropout: float) -> nn.Sequential:
 
 
 class ConvStack(nn.Sequential):
-    """The CIL image convs: (B, 3, 88, 200) -> flattened features (B, 8192 * width)."""
+    """The CIL image convs: (B, in_channels, 88, 200) -> flattened features (B, 8192 * width). Conv block j
+    (1-based: conv, batch norm, ReLU) is modules 3 (j - 1) to 3 j - 1; `block_end(j)` is its ReLU's index."""
 
-    def __init__(self, width: float = 1.0) -> None:
+    def __init__(self, width: float = 1.0, in_channels: int = 3) -> None:
         layers: list[nn.Module] = []
-        c_in = 3
+        c_in = in_channels
         for c, k, s in zip(CONV_CHANNELS, CONV_KERNELS, CONV_STRIDES, strict=True):
             c_out = scaled(c, width)
             layers += [nn.Conv2d(c_in, c_out, k, stride=s), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True)]
             c_in = c_out
         super().__init__(*layers, nn.Flatten())
         with torch.no_grad():
-            self.out_features = int(self.eval()(torch.zeros(1, 3, *IMAGE_SIZE)).shape[1])
+            self.out_features = int(self.eval()(torch.zeros(1, in_channels, *IMAGE_SIZE)).shape[1])
         self.train()
+
+    @staticmethod
+    def block_end(block: int) -> int:
+        """The index of conv block `block`'s ReLU (1-based block, 1..8): its output map is that module's."""
+        if not 1 <= block <= len(CONV_CHANNELS):
+            raise ValueError(f"block: a conv block of the CIL stack, 1..{len(CONV_CHANNELS)}, got {block}")
+        return 3 * block - 1
 
 
 class BranchedControl(nn.Module):

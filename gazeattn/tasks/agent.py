@@ -1,7 +1,9 @@
 """AgentTask: trains a CIL or dual-branch agent on driving batches; validation on the test split every N steps.
 
 Loss: the task-weighted MSE of the command's head (`gazeattn.metrics.control`), Adam (lr 2e-4 as the
-paper), an optional step decay. Validation and test log the task-weighted MSE and MAE and the per-task
+paper), an optional step decay. A net with a gaze loss (`forward_with_loss(batch) -> (controls, gaze loss)`, the
+train-only methods of gazeattn.models.gaze_agents) trains on w_bc * MSE + w_gaze * gaze loss, its `loss_weights`,
+from one forward; `train/bc_loss` and `train/gaze_loss` are logged beside the total `train/loss`. Validation and test log the task-weighted MSE and MAE and the per-task
 errors against the global step (tensorboard, and `val_curve.csv` in the run folder: the paper's Figure 7).
 `gazeattn test` writes the run's Table II rows (`table2_row.csv` / `.md`: the whole test split, then each town,
 each with the errors of its frames per command, and the training frames the fit sampled, kept in its checkpoints)
@@ -44,7 +46,8 @@ TRAIN_FRAMES_KEY = "train_frames"  # checkpoint key: the training frames the fit
 
 
 class AgentTask(BaseTask):
-    """A driving agent (`model`: CIL or DualBranchCIL) trained by imitation on (B, 4) control targets."""
+    """A driving agent (`model`: CIL, DualBranchCIL or a gaze_agents net) trained by imitation on (B, 4) control
+    targets."""
 
     def __init__(
         self,
@@ -98,8 +101,18 @@ class AgentTask(BaseTask):
         return self.model(batch).float()
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
-        loss = task_weighted_mse(self(batch), batch["target"], self.weights)
-        self.log("train/loss", loss, prog_bar=True, batch_size=len(batch["target"]))
+        target = batch["target"]
+        with_loss = getattr(self.model, "forward_with_loss", None)
+        if with_loss is None:
+            loss = task_weighted_mse(self(batch), target, self.weights)
+            self.log("train/loss", loss, prog_bar=True, batch_size=len(target))
+            return loss
+        preds, gaze = with_loss(batch)
+        bc = task_weighted_mse(preds.float(), target, self.weights)
+        bc_weight, gaze_weight = self.model.loss_weights
+        loss = bc_weight * bc + gaze_weight * gaze.float()
+        self.log("train/loss", loss, prog_bar=True, batch_size=len(target))
+        self.log_dict({"train/bc_loss": bc, "train/gaze_loss": gaze.float()}, batch_size=len(target))
         return loss
 
     def _eval_step(self, stage: str, batch: dict[str, Tensor]) -> None:
