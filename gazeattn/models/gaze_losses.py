@@ -25,14 +25,18 @@ def masked_mean(values: Tensor, keep: Tensor) -> Tensor:
     return kept.sum() / keep.sum().clamp_min(1)
 
 
+FLAT = 1e-5  # a map whose range is below this fraction of its peak is flat: resizing rounds a constant map unevenly
+
+
 def min_max(maps: Tensor, flat: float) -> Tensor:
-    """Each map of (B, C, h, w) rescaled to [0, 1] over its own cells: (x - min) / (max - min); a flat map gives
-    `flat` everywhere."""
+    """Each map of (B, C, h, w) rescaled to [0, 1] over its own cells: (x - min) / (max - min); a flat map (range
+    at most FLAT of its peak, so that rounding noise is not stretched to [0, 1]) gives `flat` everywhere."""
     cells = maps.flatten(1)
     low, high = cells.amin(1, keepdim=True), cells.amax(1, keepdim=True)
     span = high - low
-    scaled = (cells - low) / torch.where(span > 0, span, torch.ones_like(span))
-    return torch.where(span > 0, scaled, torch.full_like(scaled, flat)).view_as(maps)
+    varied = span > FLAT * high.abs()
+    scaled = (cells - low) / torch.where(varied, span, torch.ones_like(span))
+    return torch.where(varied, scaled, torch.full_like(scaled, flat)).view_as(maps)
 
 
 def peak_normalised(maps: Tensor) -> Tensor:
