@@ -5,11 +5,11 @@ train-only agent in the loop with no gaze model."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+import yaml
 from config_helpers import ROOT, fit_configs
 from driving_helpers import write_attention, write_cil_root
 from lightning.pytorch import Trainer
@@ -362,14 +362,54 @@ def test_fit_through_the_cli_then_drive_with_no_gaze_model(root, tmp_path):
         CheckpointAgent(gmd, "gaze", "gmd")
 
 
-def test_the_six_configs_name_their_nets_and_inputs():
-    import yaml
-
-    want = {"gmd": ("GMDCIL", "gaze"), "agil": ("AGILCIL", "dual"), "visarl": ("ViSaRLCIL", "gaze"),
-            "cgl": ("CGLCIL", "gaze"), "gabril": ("GABRILCIL", "gaze"), "gril": ("GRILCIL", "gaze")}
-    for name, (cls, input) in want.items():
-        config = yaml.safe_load(Path(ROOT / f"configs/agents/{name}.yaml").read_text())
+def test_the_six_configs_parse_with_their_nets_inputs_and_weights(capsys):
+    """Each configs/agents/<name>.yaml composes with the trainer, data and demo configs as raw.yaml does."""
+    want = {"gmd": ("GMDCIL", "gaze", {"p": 0.7, "blocks": [4]}), "agil": ("AGILCIL", "dual", {}),
+            "visarl": ("ViSaRLCIL", "gaze", {}), "cgl": ("CGLCIL", "gaze", {"block": 4, "alpha": 0.01}),
+            "gabril": ("GABRILCIL", "gaze", {"block": 5, "beta": 50.0, "gaze_weight": 10.0}),
+            "gril": ("GRILCIL", "gaze", {"gaze_weight": 10.0})}
+    for name, (cls, input, args) in want.items():
+        configs = [str(ROOT / f"configs/agents/{name}.yaml") if a.endswith("agents/raw.yaml") else a
+                   for a in fit_configs("agents/raw/seed1")]
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as done:
+            main(["fit", *configs, "--print_config"])
+        assert done.value.code == 0, capsys.readouterr().err
+        config = yaml.safe_load(capsys.readouterr().out)
         task = config["model"]["init_args"]
         assert task["agent"] == name and task["model"]["class_path"] == f"gazeattn.models.gaze_agents.{cls}"
+        assert {k: task["model"]["init_args"][k] for k in args} == args, name
         assert config["data"]["init_args"]["input"] == input
         assert config["trainer"]["logger"]["init_args"]["version"] == f"agents/{name}/seed{{seed}}"
+
+
+class FixedGaze:
+    """A gaze model in the loop that gives one stored map (uint8) for every frame."""
+
+    def __init__(self, m: np.ndarray) -> None:
+        self.m = m
+
+    def reset(self, slot: int = 0) -> None:
+        pass
+
+    def step_batch(self, frames, commands, slots):
+        return np.stack([self.m for _ in slots])
+
+
+@pytest.mark.parametrize("cls", [GMDCIL, ViSaRLCIL])
+def test_agents_with_gaze_at_test_get_the_loops_map_as_the_data_module_gives_it(cls):
+    m = np.zeros((88, 200), np.uint8)
+    m[40:50, 90:110] = 200
+    agent = CheckpointAgent(cls(WIDTH), "gaze", cls.__name__, attention=FixedGaze(m))
+    obs = {"rgb": np.full((88, 200, 3), 90, np.uint8), "rgb_hires": np.zeros((32, 64, 3), np.uint8),
+           "speed": np.array([3.0], np.float32), "command": 1}
+    batch = agent.batch(obs)
+    sample = {"image": obs["rgb"], "speed": np.array([3.0], np.float32) / np.float32(25.0), "command": np.int64(1),
+              "attention": m}
+    expected = ModelBatchCollate("gaze")([sample])
+    assert list(batch) == list(expected)
+    for key in expected:
+        assert torch.equal(batch[key], expected[key]), key
+    assert batch["attention"].max() == 1 and batch["attention"][0, 0, 45, 100] == 1
+    action = agent.act(obs, {})
+    assert action.shape == (3,) and np.isfinite(action).all()
