@@ -7,7 +7,8 @@ with the attention map and lam; dual: `image_masked`; dual_raw: the raw frame on
 dual agents get the map from the gaze model in the loop (`OnlineAttention`), baseline the mean map G stored
 beside the sidecars it trained with. The gaze-guided nets (gazeattn.models.gaze_agents) that read the map at test
 (GMD, ViSaRL: the `gaze` input; AGIL: `dual`) get it from the gaze model too; those whose gaze is train-only (CGL,
-GABRIL, GRIL) drive on the raw frame alone (`loop_input`), with no gaze model. Controls: the net's steer, throttle, brake, clipped to the action space.
+GABRIL, GRIL) drive on the raw frame alone (`loop_input`), with no gaze model. Controls: the net's steer,
+throttle, brake, clipped to the action space.
 `act_batch` does the same for the observations of several episodes (slots) in one call of the gaze model and
 one of the net, each row what `act` gives for it alone (the net through `gazeattn.models.batch_invariant`).
 """

@@ -3,8 +3,9 @@
 Loss: the task-weighted MSE of the command's head (`gazeattn.metrics.control`), Adam (lr 2e-4 as the
 paper), an optional step decay. A net with a gaze loss (`forward_with_loss(batch) -> (controls, gaze loss)`, the
 train-only methods of gazeattn.models.gaze_agents) trains on w_bc * MSE + w_gaze * gaze loss, its `loss_weights`,
-from one forward; `train/bc_loss` and `train/gaze_loss` are logged beside the total `train/loss`. Validation and test log the task-weighted MSE and MAE and the per-task
-errors against the global step (tensorboard, and `val_curve.csv` in the run folder: the paper's Figure 7).
+from one forward; `train/bc_loss` and `train/gaze_loss` are logged beside the total `train/loss`.
+Validation and test log the task-weighted MSE and MAE and the per-task errors against the global step
+(tensorboard, and `val_curve.csv` in the run folder: the paper's Figure 7).
 `gazeattn test` writes the run's Table II rows (`table2_row.csv` / `.md`: the whole test split, then each town,
 each with the errors of its frames per command, and the training frames the fit sampled, kept in its checkpoints)
 and each test frame's errors (`test_frames.npz`) into the run it tests (gazeattn.runs). The frames are in the test loader's order; under DDP rank r's j-th frame is put at
