@@ -337,11 +337,12 @@ def test_the_gaze_batch_holds_the_raw_frame_and_the_unit_map(root):
         assert torch.equal(in_loader[key], batch[key]) and in_loader[key].dtype == batch[key].dtype, key
 
 
-def test_fit_through_the_cli_then_drive_with_no_gaze_model(root, tmp_path):
-    """configs/agents/cgl.yaml fits on the gaze batch; the run drives on the raw frame alone (loop_input raw),
-    while a GMD run refuses to drive without its gaze model."""
+@pytest.mark.parametrize("agent", ["gmd", "agil", "visarl", "cgl", "gabril", "gril"])
+def test_fit_through_the_cli_then_drive(root, tmp_path, agent):
+    """configs/agents/<agent>.yaml fits two steps on its batches; a train-only run drives on the raw frame alone
+    (loop_input raw, no gaze model), the others refuse to drive without their gaze model."""
     logs = tmp_path / "logs"
-    configs = [str(ROOT / "configs/agents/cgl.yaml") if a.endswith("agents/raw.yaml") else a
+    configs = [str(ROOT / f"configs/agents/{agent}.yaml") if a.endswith("agents/raw.yaml") else a
                for a in fit_configs("agents/raw/seed1")]
     args = [*configs, "--data.init_args.root", str(root), "--data.init_args.batch_size", "4",
             "--data.init_args.num_workers", "0", "--model.init_args.model.init_args.width", str(WIDTH),
@@ -349,17 +350,20 @@ def test_fit_through_the_cli_then_drive_with_no_gaze_model(root, tmp_path):
             "--trainer.logger.init_args.save_dir", str(logs), "--trainer.enable_progress_bar", "false",
             "--trainer.enable_model_summary", "false"]
     assert main(["fit", *args]) == 0
-    run = logs / "demo" / "agents" / "cgl" / "seed1"
-    assert loop_input(RunConfig(run)) == "raw"
-    agent = CheckpointAgent.from_run(run)  # no gaze model
-    assert (agent.name, agent.input) == ("cgl", "raw")
+    run = logs / "demo" / "agents" / agent / "seed1"
+    trained = RunConfig(run).data_args["input"]
+    if agent in ("gmd", "agil", "visarl"):
+        assert loop_input(RunConfig(run)) == trained
+        with pytest.raises(GazeattnError, match=f"gaze: the '{trained}' agent .*{agent}.* needs attention maps"):
+            CheckpointAgent.from_run(run)
+        return
+    assert trained == "gaze" and loop_input(RunConfig(run)) == "raw"
+    agent_ = CheckpointAgent.from_run(run)  # no gaze model
+    assert (agent_.name, agent_.input) == (agent, "raw")
     obs = {"rgb": np.full((88, 200, 3), 90, np.uint8), "speed": np.array([3.0], np.float32), "command": 0}
-    assert "attention" not in agent.batch(obs)
-    action = agent.act(obs, {})
+    assert "attention" not in agent_.batch(obs)
+    action = agent_.act(obs, {})
     assert action.shape == (3,) and np.isfinite(action).all()
-    gmd = GMDCIL(WIDTH)
-    with pytest.raises(GazeattnError, match="gaze: the 'gaze' agent gmd needs attention maps"):
-        CheckpointAgent(gmd, "gaze", "gmd")
 
 
 def test_the_six_configs_parse_with_their_nets_inputs_and_weights(capsys):
