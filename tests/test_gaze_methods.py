@@ -345,8 +345,8 @@ def test_fit_through_the_cli_then_drive(root, tmp_path, agent):
     configs = [str(ROOT / f"configs/agents/{agent}.yaml") if a.endswith("agents/raw.yaml") else a
                for a in fit_configs("agents/raw/seed1")]
     args = [*configs, "--data.init_args.root", str(root), "--data.init_args.batch_size", "4",
-            "--data.init_args.num_workers", "0", "--model.init_args.model.init_args.width", str(WIDTH),
-            "--trainer.max_steps", "2", "--trainer.val_check_interval", "2", "--trainer.log_every_n_steps", "1",
+            "--data.init_args.num_workers", "0", "--data.init_args.val_files", "0",  # one SeqTrain file: SeqVal validates
+            "--model.init_args.model.init_args.width", str(WIDTH), "--trainer.max_steps", "2", "--trainer.val_check_interval", "2", "--trainer.log_every_n_steps", "1",
             "--trainer.logger.init_args.save_dir", str(logs), "--trainer.enable_progress_bar", "false",
             "--trainer.enable_model_summary", "false"]
     assert main(["fit", *args]) == 0

@@ -29,7 +29,7 @@ from gazeattn.carla.road_option import RouteCommands
 from gazeattn.data.cil_hdf5 import open_h5, split_files
 from gazeattn.data.driving_batch import ATTENTION_INPUTS
 from gazeattn.driving.attention import OnlineAttention
-from gazeattn.driving.checkpoint_agent import CheckpointAgent
+from gazeattn.driving.checkpoint_agent import CheckpointAgent, loop_input
 from gazeattn.driving.drive import read_synth
 from gazeattn.driving.loading import RunConfig
 from gazeattn.errors import DataError, GazeattnError
@@ -115,7 +115,7 @@ class GazeDriver:
         path = Path(path)
         conf = read_conf(path)
         cfg = RunConfig(conf["agent"])
-        input = str(cfg.data_args.get("input", "raw"))
+        input = loop_input(cfg)  # raw for a net whose gaze is train-only: no gaze model in the loop
         gaze = None
         if input in ATTENTION_INPUTS:
             if conf.get("gaze") is None:

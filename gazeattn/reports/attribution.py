@@ -96,7 +96,8 @@ def attribute_run(run: str | Path, frames: int = 32, steps: int = 32) -> RunAttr
 
     def steer(*args: torch.Tensor) -> torch.Tensor:
         *ims, speed, command = args
-        return model({**dict(zip(keys, ims, strict=True)), "speed": speed, "command": command})[:, STEER]
+        fixed = {"attention": batch["attention"]} if "attention" in batch else {}  # GMD, ViSaRL: the map, held fixed
+        return model({**dict(zip(keys, ims, strict=True)), **fixed, "speed": speed, "command": command})[:, STEER]
 
     ig = IntegratedGradients(steer)
     with torch.enable_grad():

@@ -42,7 +42,8 @@ from gazeattn.runs import TABLE2_METRICS as METRICS
 from gazeattn.stats import TOO_FEW, Comparison, claim_words, compare
 
 # the paper's row order, the capacity control, then the image-blind floor; others follow by name
-AGENT_ORDER = ("raw", "baseline", "hard", "soft", "dual", "dual_raw", *BLIND_AGENTS)
+AGENT_ORDER = ("raw", "baseline", "hard", "soft", "dual", "dual_raw",  # the paper's, then the other gaze methods
+               "gmd", "agil", "visarl", "cgl", "gabril", "gril", *BLIND_AGENTS)
 REFERENCE = "raw"
 # the paper's claim about each agent's MAE against raw's (Section V-B); an agent without one is asked "below"
 CLAIMS = {"baseline": "above", "hard": "close", "soft": "no_gain", "dual": "below"}
