@@ -22,6 +22,7 @@ from gazeattn.runs import (
     write_test_frames,
     write_test_scores,
 )
+from gazeattn.stats import TOO_FEW
 
 FRAMES = 50
 NOISE = np.tile([-0.002, 0.002], FRAMES // 2)  # each seed's frames: its MAE +- 0.002, mean exactly its MAE
@@ -137,51 +138,86 @@ MODELS = {
 }
 
 
-def _gaze_runs(logs: Path) -> list[Path]:
+SEED_SHIFT = (0.0, 0.012, -0.009, 0.004)  # per seed, times the model's number + 1: seeds that differ by model
+
+
+def _gaze_runs(logs: Path, seeds: int = 1) -> list[Path]:
+    """Each model's runs (one folder a seed when several) and RMDN's row without frames."""
     runs = []
     for k, (name, (kld, cc, named)) in enumerate(MODELS.items()):
-        run = logs / f"gaze{k}"
-        write_table1_row(run, {"model": name, "kld": kld.mean(), "cc": cc.mean(), "kld_driving": kld[DRIVING].mean(),
-                               "cc_driving": cc[DRIVING].mean()})
-        ids = {"episode": np.zeros(N), "frame": np.arange(N)} if named else {}
-        write_test_scores(run, {"kld": kld, "cc": cc, "driving": DRIVING, "command": np.zeros(N), **ids},
-                          ["ep"] if named else [])
-        runs.append(run)
+        for s in range(seeds):
+            run = logs / f"gaze{k}" / f"seed{s + 1}" if seeds > 1 else logs / f"gaze{k}"
+            shift = SEED_SHIFT[s] * (k + 1)
+            kld_s, cc_s = kld + shift, cc - shift
+            write_table1_row(run, {"model": name, "kld": kld_s.mean(), "cc": cc_s.mean(),
+                                   "kld_driving": kld_s[DRIVING].mean(), "cc_driving": cc_s[DRIVING].mean()})
+            ids = {"episode": np.zeros(N), "frame": np.arange(N)} if named else {}
+            write_test_scores(run, {"kld": kld_s, "cc": cc_s, "driving": DRIVING, "command": np.zeros(N), **ids},
+                              ["ep"] if named else [])
+            runs.append(run)
     write_table1_row(logs / "rmdn", {"model": "RMDN", "kld": 1.0, "cc": 0.6, "kld_driving": 0.9, "cc_driving": 0.6})
     return [*runs, logs / "rmdn"]
 
 
-def test_table1_compares_the_intention_branched_model_frame_by_frame(tmp_path):
+def test_table1_of_one_run_a_model_gives_the_frames_interval_and_withholds_the_verdict(tmp_path):
+    """One run a model: the interval resamples its test frames (paired where both named the same frames), and
+    every verdict is withheld ("one run": the seeds' spread is not measured)."""
     table = table1.build(_gaze_runs(tmp_path))
     against = {name: (cells, frames, paired) for name, cells, frames, paired in table.against}
     assert list(against) == ["Mean fixation map", "DR(eye)VE", "DeepGaze II", "MLNet"]  # RMDN: no frames
     worse, frames, paired = against["Mean fixation map"]
     assert (frames, paired) == (N, True)
     # 0.3 lower KLD and 0.1 higher CC on every frame: the paired interval has no width
-    assert table1.cell(worse["kld"]) == "-0.300 [-0.300, -0.300]" and worse["kld"].verdict == "supported"
-    assert worse["cc_driving"].diff == pytest.approx(0.1) and worse["cc_driving"].verdict == "supported"
-    assert worse["kld"].prob_improvement == 1.0 and worse["kld"].level == "items" and worse["kld"].n_a == N
+    assert table1.cell(worse["kld"]) == "-0.300 [-0.300, -0.300]" and worse["kld"].level == "items"
+    assert worse["cc_driving"].diff == pytest.approx(0.1) and worse["kld"].n_a == N
+    assert worse["kld"].prob_improvement == 1.0
     tie = against["DR(eye)VE"][0]
-    assert all(c.verdict == "undecided at this size" and c.low == c.high == 0.0 for c in tie.values())
-    better = against["DeepGaze II"][0]
-    assert all(c.verdict == "contradicted" for c in better.values())
+    assert all(c.low == c.high == 0.0 for c in tie.values())
     unpaired = against["MLNet"]
-    assert unpaired[2] is False and unpaired[0]["kld"].verdict == "supported"
-    assert unpaired[0]["kld"].high - unpaired[0]["kld"].low > 0.1  # the frames' own spread enters
+    assert unpaired[2] is False and unpaired[0]["kld"].high - unpaired[0]["kld"].low > 0.1  # the frames' spread
+    every = [c for cells, _, _ in against.values() for c in cells.values()]
+    every += [c for _, cells, _, _ in table.driving for c in cells.values()]
+    assert every and all(c.verdict == TOO_FEW for c in every)
 
     driving = {name: (cells, n_d, n_t) for name, cells, n_d, n_t in table.driving}
     ib = driving["Intention-Branched DR(eye)VE"]
     assert (ib[1], ib[2]) == (20, 20)
     assert ib[0]["kld"].diff == pytest.approx(-0.5 + WIGGLE[DRIVING].mean() - WIGGLE[~DRIVING].mean())
-    assert ib[0]["kld"].verdict == "supported" and ib[0]["cc"].verdict == "supported"
-    assert all(c.verdict == "contradicted" for c in driving["DeepGaze II"][0].values())  # driving is harder there
 
     text = table1.table1([str(r) for r in _gaze_runs(tmp_path / "again")], out=str(tmp_path / "t1.md"))
-    assert "| Mean fixation map | 40 | -0.300 [-0.300, -0.300] supported | +0.100 [+0.100, +0.100] supported |" in text
+    assert "| Mean fixation map | 40 | -0.300 [-0.300, -0.300] one run | +0.100 [+0.100, +0.100] one run |" in text
     assert "| MLNet | 40 (unpaired) | " in text
     assert "| Intention-Branched DR(eye)VE | 20 | 20 | -0.502 [" in text
-    assert "one run (one seed)" in text and "No test_scores.npz" in text and "RMDN" in text.split("No test_scores")[1]
+    assert "(\"one run\")" in text and "No test_scores.npz" in text and "RMDN" in text.split("No test_scores")[1]
     assert (tmp_path / "t1.md").read_text().startswith("Table I: gaze prediction on the test episodes\n\n| Network |")
+
+
+def test_table1_of_seeds_judges_over_seeds_and_frames(tmp_path):
+    """Three runs a model are its seeds: the interval is over seeds and frames (the crossed design where both
+    scored the same frames, a t interval over seed means where not), and the verdicts are given."""
+    table = table1.build(_gaze_runs(tmp_path, seeds=3))
+    against = {name: (cells, frames, paired) for name, cells, frames, paired in table.against}
+    assert list(against) == ["Mean fixation map", "DR(eye)VE", "DeepGaze II", "MLNet"]
+    worse, frames, paired = against["Mean fixation map"]
+    assert (frames, paired) == (N, True) and worse["kld"].level == "crossed" and worse["kld"].unit == "seeds"
+    # the seeds' means differ by model (SEED_SHIFT x (k + 1)): a difference of -0.3 - mean shift, with width
+    shifts = np.array(SEED_SHIFT[:3])
+    assert worse["kld"].diff == pytest.approx(float(shifts.mean() * (1 - 2)) - 0.3)
+    assert worse["kld"].low < worse["kld"].diff < worse["kld"].high < 0
+    assert worse["kld"].verdict == "supported" and worse["cc_driving"].verdict == "supported"
+    assert all(c.verdict == "undecided at this size" for c in against["DR(eye)VE"][0].values())  # seeds only
+    better = against["DeepGaze II"][0]  # 0.1 better on driving frames: within the seeds' spread of up to 0.07
+    assert better["kld"].verdict == better["cc"].verdict == "contradicted"
+    assert better["kld_driving"].verdict == better["cc_driving"].verdict == "undecided at this size"
+    unpaired = against["MLNet"]
+    assert unpaired[2] is False and unpaired[0]["kld"].level == "seed means"
+    assert unpaired[0]["kld"].verdict == "supported"
+    driving = {name: cells for name, cells, _, _ in table.driving}
+    ib = driving["Intention-Branched DR(eye)VE"]
+    assert ib["kld"].verdict == "supported" and ib["cc"].verdict == "supported" and ib["kld"].paired_seeds
+    # each seed's shift moves both subsets alike: driving - traffic is the same for every seed, the interval none
+    assert ib["kld"].low == pytest.approx(ib["kld"].high)
+    assert all(c.verdict == "contradicted" for c in driving["DeepGaze II"].values())  # driving is harder there
 
 
 def _curve(final: float, reach: float) -> list[tuple[int, float]]:

@@ -34,16 +34,29 @@ WIGGLE = np.tile([-0.02, 0.02], GAZE_FRAMES // 2)  # mean 0 on either half
 FRAME_NOISE = np.tile([-0.001, 0.001], 25)  # an agent seed's 50 test frames: mean exactly its MAE
 
 
+GAZE_RUNS = [f"{run}/seed{seed}" for run in GAZE for seed in SEEDS]  # each gaze model's three seeds
+GAZE_SHIFT = {1: -0.004, 2: 0.0, 3: 0.004}  # seed k's offset of every frame's scores, the same for every model
+
+
+def _gaze_seeds(run: Path, name: str, kld: float, cc: float, driving: np.ndarray) -> list[Path]:
+    """A gaze model's seeds (run/seed<k>): driving frames 0.1 easier than the mean, traffic frames 0.1 harder,
+    every frame moved by GAZE_SHIFT[k]."""
+    folders = [run / f"seed{k}" for k in SEEDS]
+    for k, folder in zip(SEEDS, folders, strict=True):
+        shift = GAZE_SHIFT[k]
+        write_table1_row(folder, {"model": name, "kld": kld + shift, "cc": cc - shift, "kld_driving": kld - 0.1 + shift,
+                                  "cc_driving": cc + 0.05 - shift})
+        write_test_scores(folder, {"kld": kld + np.where(driving, -0.1, 0.1) + WIGGLE + shift,
+                                   "cc": cc + np.where(driving, 0.05, -0.05) + WIGGLE / 4 - shift, "driving": driving,
+                                   "command": np.zeros(GAZE_FRAMES), "episode": np.zeros(GAZE_FRAMES),
+                                   "frame": np.arange(GAZE_FRAMES)}, ["ep"])
+    return folders
+
+
 def _runs(logs: Path) -> None:
     driving = np.arange(GAZE_FRAMES) < GAZE_FRAMES // 2
     for run, (name, kld, cc) in GAZE.items():
-        write_table1_row(logs / run, {"model": name, "kld": kld, "cc": cc, "kld_driving": kld - 0.1,
-                                      "cc_driving": cc + 0.05})
-        # driving frames 0.1 easier than the mean, traffic frames 0.1 harder: the row's all and driving values
-        write_test_scores(logs / run, {"kld": kld + np.where(driving, -0.1, 0.1) + WIGGLE,
-                                       "cc": cc + np.where(driving, 0.05, -0.05) + WIGGLE / 4, "driving": driving,
-                                       "command": np.zeros(GAZE_FRAMES), "episode": np.zeros(GAZE_FRAMES),
-                                       "frame": np.arange(GAZE_FRAMES)}, ["ep"])
+        _gaze_seeds(logs / run, name, kld, cc, driving)
     for agent, mae in AGENT_MAE.items():
         for seed in SEEDS:
             run = logs / f"agents/{agent}/seed{seed}"
@@ -96,7 +109,7 @@ def _verdicts(text: str) -> dict[str, list[str]]:
 
 def test_report_writes_tables_figures_and_checks_the_claims(tmp_path):
     logs, cil = _pipeline_outputs(tmp_path)
-    path = report_module.report(gaze_runs=list(GAZE), agents=AGENTS, seeds=SEEDS, logs=logs,
+    path = report_module.report(gaze_runs=GAZE_RUNS, agents=AGENTS, seeds=SEEDS, logs=logs,
                                 out=tmp_path / "out", examples_run="gaze/ib", cil_root=cil, mask_frame=25)
     text = path.read_text()
     for name in ("fig4_masks.png", "fig5_predictions.png", "fig7_test_mae.png", "table1.md", "table2.csv"):
@@ -143,19 +156,26 @@ def test_report_writes_tables_figures_and_checks_the_claims(tmp_path):
     assert "band: the seeds' range, min to max" in text
 
 
+def _flat_seeds(run: Path, name: str, kld: float, cc: float, driving: np.ndarray) -> list[Path]:
+    """A gaze model's three seeds with the same scores on driving and traffic frames, moved by GAZE_SHIFT."""
+    for k in SEEDS:
+        shift = GAZE_SHIFT[k]
+        write_table1_row(run / f"seed{k}", {"model": name, "kld": kld + shift, "cc": cc, "kld_driving": kld + shift,
+                                            "cc_driving": cc})
+        write_test_scores(run / f"seed{k}", {"kld": kld + WIGGLE + shift, "cc": cc + WIGGLE, "driving": driving,
+                                             "command": np.zeros(GAZE_FRAMES), "episode": np.zeros(GAZE_FRAMES),
+                                             "frame": np.arange(GAZE_FRAMES)}, ["ep"])
+    return [run / f"seed{k}" for k in SEEDS]
+
+
 def test_verdict_table_on_losses_ties_and_missing_runs(tmp_path):
     """A model better than IB contradicts "IB best"; dual above raw contradicts "dual below raw" (and the learning
     speed: a larger area); hard 50% above raw contradicts "close"; no dual_raw runs: not measured."""
     runs = {}
     driving = np.arange(GAZE_FRAMES) < GAZE_FRAMES // 2
     for name, kld in (("Intention-Branched DR(eye)VE", 1.0), ("DeepGaze II", 0.8), ("DR(eye)VE", 1.0)):
-        run = tmp_path / name.split()[0]
-        write_table1_row(run, {"model": name, "kld": kld, "cc": 0.5, "kld_driving": kld, "cc_driving": 0.5})
-        write_test_scores(run, {"kld": kld + WIGGLE, "cc": 0.5 + WIGGLE, "driving": driving,
-                                "command": np.zeros(GAZE_FRAMES), "episode": np.zeros(GAZE_FRAMES),
-                                "frame": np.arange(GAZE_FRAMES)}, ["ep"])
-        runs[name] = run
-    gaze = report_module.table1.build(list(runs.values()))
+        runs[name] = _flat_seeds(tmp_path / name.split()[0], name, kld, 0.5, driving)
+    gaze = report_module.table1.build([r for seeds in runs.values() for r in seeds])
     rows = []
     for agent, mae in (("raw", 0.020), ("dual", 0.030), ("hard", 0.030), ("soft", 0.0202)):
         for seed in (1, 2, 3):
@@ -168,7 +188,7 @@ def test_verdict_table_on_losses_ties_and_missing_runs(tmp_path):
     best = verdicts["IB best in Table I"]
     # against DeepGaze II: 0.2 higher KLD on every frame (contradicted), the same CC; against DR(eye)VE: the same
     assert best[0] == "contradicted" and "8 comparisons: 0 supported, 2 contradicted, 6 undecided" in best[1]
-    assert "deciding: D_KL all: against DeepGaze II +0.200 [+0.200, +0.200] (contradicted)" in best[1]
+    assert "deciding: D_KL all: against DeepGaze II +0.200 [+0.1" in best[1] and "] (contradicted)" in best[1]
     assert best[2] == "—"
     easier = verdicts["driving frames easier than traffic frames"]  # the same scores on both: a tie, exactly
     assert easier[0] == "undecided at this size" and easier[2].startswith("the estimate sits on the claim's boundary")
@@ -183,7 +203,7 @@ def test_verdict_table_on_losses_ties_and_missing_runs(tmp_path):
     # what could not be compared keeps a claim whose other parts all hold undecided: a model without per-frame
     # scores (IB 0.2 above DeepGaze II otherwise), an agent with one seed's curve (dual below raw's otherwise)
     write_table1_row(tmp_path / "rmdn", {"model": "RMDN", "kld": 0.5, "cc": 0.9, "kld_driving": 0.5, "cc_driving": 0.9})
-    partial = report_module.table1.build([runs["DeepGaze II"], tmp_path / "rmdn"], reference="DeepGaze II")
+    partial = report_module.table1.build([*runs["DeepGaze II"], tmp_path / "rmdn"], reference="DeepGaze II")
     curve["hard"] = curve["raw"][:1]
     curve["dual"] = [[(0, 1.0), (10, 0.2), (20, 0.01)]] * 3
     faster = report_module.learning.build(curve, blind_mae=1.0)
@@ -193,11 +213,8 @@ def test_verdict_table_on_losses_ties_and_missing_runs(tmp_path):
     assert partial_rows["dual learns faster"][0] == "undecided at this size"
     assert partial_rows["dual learns faster"][2] == (
         "the comparisons not made: against hard (fewer than 2 seeds' curves)")
-    write_table1_row(tmp_path / "best", {"model": "Best", "kld": 0.5, "cc": 0.9, "kld_driving": 0.5, "cc_driving": 0.9})
-    write_test_scores(tmp_path / "best", {"kld": 0.5 + WIGGLE, "cc": 0.9 + WIGGLE, "driving": driving,
-                                          "command": np.zeros(GAZE_FRAMES), "episode": np.zeros(GAZE_FRAMES),
-                                          "frame": np.arange(GAZE_FRAMES)}, ["ep"])
-    both = report_module.table1.build([tmp_path / "best", runs["DR(eye)VE"], tmp_path / "rmdn"], reference="Best")
+    best_runs = _flat_seeds(tmp_path / "best", "Best", 0.5, 0.9, driving)
+    both = report_module.table1.build([*best_runs, *runs["DR(eye)VE"], tmp_path / "rmdn"], reference="Best")
     best = {r[0]: r[1:] for r in report_module.verdict_rows(both, versus, faster)}["IB best in Table I"]
     assert best[0] == "undecided at this size" and best[2] == "the comparisons not made: RMDN (no test_scores.npz)"
 
@@ -225,7 +242,7 @@ def test_report_adds_table3_its_figure_and_the_closed_loop_claims(tmp_path):
     (drive / "episodes.jsonl").write_text("".join(json.dumps(x) + "\n" for x in _drive_lines()))
     (drive / "videos" / "expert.mp4").write_bytes(b"mp4")
     out = tmp_path / "out"
-    text = report_module.report(gaze_runs=list(GAZE), agents=AGENTS, seeds=[1, 2], logs=logs, out=out,
+    text = report_module.report(gaze_runs=GAZE_RUNS, agents=AGENTS, seeds=[1, 2], logs=logs, out=out,
                                 examples_run="gaze/ib", cil_root=cil, mask_frame=25, drive_run="drive").read_text()
     assert "## Table III: closed-loop driving" in text and (out / "table3.md").read_text() in text
     assert (out / "table3.csv").is_file() and (out / "fig_driving.png").stat().st_size > 0

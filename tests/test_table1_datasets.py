@@ -36,18 +36,25 @@ def _run(run, name, dataset, kld, suffix=None, episode=None):
                             "episode": np.zeros(N), "frame": np.arange(N)}, [episode or f"{dataset}_1"], suffix)
 
 
-def _runs(logs):
+SHIFTS = (0.0, 0.01, -0.01)  # each seed's offset of every frame's KLD, the same for every model
+
+
+def _runs(logs, seeds=1):
     """IB and plain DR(eye)VE trained on DR(eye)VE, each tested there and on BDD-A; MLNet trained and tested on
     BDD-A; DeepGaze II on DADA-2000 only. On DR(eye)VE IB is 0.3 below plain on every frame, on BDD-A 0.2 above
-    plain and 0.1 below MLNet."""
-    base = 1.0 + WIGGLE
-    _run(logs / "ib", IB, "dreyeve", base)
-    _run(logs / "ib", IB, "bdda", base + 0.5, suffix="bdda")
-    _run(logs / "plain", PLAIN, "dreyeve", base + 0.3)
-    _run(logs / "plain", PLAIN, "bdda", base + 0.3, suffix="bdda")
-    _run(logs / "mlnet", MLNET, "bdda", base + 0.6)
-    _run(logs / "deepgaze", "DeepGaze II", "dada", base)
-    return [logs / r for r in ("ib", "plain", "mlnet", "deepgaze")]
+    plain and 0.1 below MLNet. `seeds` > 1: a folder per seed of each model (seed k's frames moved by SHIFTS[k])."""
+    runs = []
+    for s in range(seeds):
+        base = 1.0 + WIGGLE + SHIFTS[s]
+        seed = f"seed{s + 1}" if seeds > 1 else ""
+        _run(logs / "ib" / seed, IB, "dreyeve", base)
+        _run(logs / "ib" / seed, IB, "bdda", base + 0.5, suffix="bdda")
+        _run(logs / "plain" / seed, PLAIN, "dreyeve", base + 0.3)
+        _run(logs / "plain" / seed, PLAIN, "bdda", base + 0.3, suffix="bdda")
+        _run(logs / "mlnet" / seed, MLNET, "bdda", base + 0.6)
+        _run(logs / "deepgaze" / seed, "DeepGaze II", "dada", base)
+        runs += [logs / r / seed for r in ("ib", "plain", "mlnet", "deepgaze")]
+    return runs
 
 
 def test_a_run_keeps_one_row_file_per_test_data_set(tmp_path):
@@ -76,8 +83,8 @@ def test_a_row_file_of_its_own_only_for_another_data_set_than_the_training_one()
 
 
 def test_the_reference_is_compared_only_on_the_same_test_data_set(tmp_path):
-    table = table1.build(_runs(tmp_path))
-    assert [(r["model"], r["dataset"]) for r in table.rows] == [
+    table = table1.build(_runs(tmp_path, seeds=3))
+    assert [(r["model"], r["dataset"]) for r in table.rows] == 3 * [
         (IB, "dreyeve"), (IB, "bdda"), (PLAIN, "dreyeve"), (PLAIN, "bdda"), (MLNET, "bdda"), ("DeepGaze II", "dada")]
     against = {(name, data): (cells, frames, paired)
                for (name, cells, frames, paired), data in zip(table.against, table.against_data, strict=True)}
@@ -91,15 +98,15 @@ def test_the_reference_is_compared_only_on_the_same_test_data_set(tmp_path):
     assert cells[(MLNET, "bdda")].name == "D_KL all: against MLNet on bdda"
     assert table.driving_data == ["dreyeve", "bdda", "dreyeve", "bdda", "bdda", "dada"]
 
-    text = table1.table1([str(r) for r in _runs(tmp_path / "again")], out=str(tmp_path / "t1.md"))
+    text = table1.table1([str(r) for r in _runs(tmp_path / "again", seeds=3)], out=str(tmp_path / "t1.md"))
     lines = text.splitlines()
     assert lines[0].startswith("| Network | D_KL all") and lines[0].endswith("| driving frames | test data |")
     assert lines[3].startswith(f"| {IB} | 1.500 | ") and lines[3].endswith("| bdda |")
-    assert f"| {PLAIN} | 20 | +0.200 [+0.200, +0.200] contradicted | " in text
+    assert any(line.startswith(f"| {PLAIN} | 20 | +0.200 [+0.1") and "] contradicted | " in line for line in lines)
     assert any(line.startswith(f"| {MLNET} | 20 | -0.100 [") and line.endswith("| bdda |") for line in lines)
     assert any(line.startswith("| DeepGaze II | 10 | 10 | ") and line.endswith("| dada |") for line in lines)
     with open(tmp_path / "t1.csv", newline="") as f:
-        assert [r["dataset"] for r in csv.DictReader(f)] == ["dreyeve", "bdda", "dreyeve", "bdda", "bdda", "dada"]
+        assert [r["dataset"] for r in csv.DictReader(f)] == 3 * ["dreyeve", "bdda", "dreyeve", "bdda", "bdda", "dada"]
 
 
 def test_rows_that_name_no_data_set_read_as_before(tmp_path):
@@ -122,7 +129,7 @@ def test_the_claims_pool_every_data_set_then_speak_per_data_set(tmp_path):
     has no IB run, so nothing is measured there."""
     from gazeattn.reports.report import gaze_claims
 
-    rows = {c.claim: c.row() for c in gaze_claims(table1.build(_runs(tmp_path)))}
+    rows = {c.claim: c.row() for c in gaze_claims(table1.build(_runs(tmp_path, seeds=3)))}
     assert list(rows) == ["IB best in Table I", "IB best in Table I on dreyeve", "IB best in Table I on bdda",
                           "IB best in Table I on dada", "driving frames easier than traffic frames",
                           *(f"driving frames easier than traffic frames on {d}" for d in ("dreyeve", "bdda", "dada"))]

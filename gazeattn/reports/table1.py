@@ -6,11 +6,15 @@ then the paper's two comparisons with 95% intervals and verdicts (gazeattn.stats
   frames and on driving frames;
 - each model's driving frames against its traffic frames: KLD below, CC above (driving is easier).
 
-Both resample the runs' test frames (`test_scores.npz`). A gaze model is one run (one seed), so the intervals
-hold the test frames' noise only, not the training's: another seed of a model would widen them. Two models
-that scored the same frames (named by episode and frame index) are compared frame by frame (paired, on the
-frames both scored); otherwise, and for driving against traffic (different frames), the frames of each side
-are resampled independently. A run without test_scores.npz (tested before the file existed) gets n/a.
+Both read the runs' test frames (`test_scores.npz`). Runs of one model (its `model` name) on one test data set
+are its seeds. With several seeds a side, the interval is over seeds and frames (gazeattn.stats: the crossed
+design where both sides scored the same frames, else a t interval over the seeds' means; driving against
+traffic pairs each seed's two means); with one run a side it resamples that run's test frames alone, which
+holds the frames' noise only, not the training's, so its verdict is withheld ("one run": another seed would
+widen it by what is not measured). Two models that scored the same frames (named by episode and frame index)
+are compared frame by frame (paired, on the frames both scored); otherwise, and for driving against traffic
+(different frames), the frames of each side apart. A run without test_scores.npz (tested before the file
+existed) gets n/a.
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ from gazeattn.runs import (
     test_scores_path,
     write_table1_csv,
 )
-from gazeattn.stats import Comparison, compare
+from gazeattn.stats import TOO_FEW, Comparison, compare
 
 __all__ = ["REFERENCE", "METRICS", "Table1", "build", "markdown", "table1"]
 
@@ -43,6 +47,8 @@ TEST_DATA = dict(TABLE1_COLUMNS)["dataset"]  # the data-set column's header
 # (score, Table I's label, higher is better): KLD lower is better, CC higher
 METRICS = (("kld", "D_KL", False), ("cc", "CC", True))
 SUBSETS = ("all", "driving")
+ONE_RUN = "one run"  # the verdict cell of a comparison of one run a side: the frames' noise only, withheld
+Scores = Mapping[str, np.ndarray]  # one run's test_scores.npz
 
 
 @dataclass
@@ -78,42 +84,64 @@ def _matched(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray]) -> tuple[
     return (index_a, index_b) if len(index_a) else None
 
 
-def _against(ref: Mapping[str, np.ndarray], other: Mapping[str, np.ndarray], name: str
-             ) -> tuple[dict[str, Comparison], int, bool]:
-    """The reference minus the other model on every score and subset; the frames compared; whether paired."""
-    matched = _matched(ref, other)
+def _same_frames(runs: Sequence[Scores]) -> bool:
+    """Whether every run of a model scored the same named frames in the same order (its seeds on one split)."""
+    keys = [_frame_keys(r) for r in runs]
+    return all(k is not None and len(k) == len(keys[0]) and (k == keys[0]).all() for k in keys)
+
+
+def _against(refs: Sequence[Scores], others: Sequence[Scores], name: str) -> tuple[dict[str, Comparison], int, bool]:
+    """The reference minus the other model (each a list of its seeds' runs) on every score and subset; the frames
+    compared (of one seed); whether paired."""
+    matched = _matched(refs[0], others[0]) if _same_frames(refs) and _same_frames(others) else None
+    one_each = len(refs) == 1 and len(others) == 1
     out: dict[str, Comparison] = {}
     frames = 0
     for subset in SUBSETS:
         if matched is not None:
             ia, ib = matched
             if subset == "driving":
-                keep = ref["driving"][ia] & other["driving"][ib]
+                keep = refs[0]["driving"][ia] & others[0]["driving"][ib]
                 ia, ib = ia[keep], ib[keep]
-            picks = (ia, ib)
+            picks = [(ia, ib)] * max(len(refs), len(others))
         else:
-            picks = tuple(np.flatnonzero(s["driving"]) if subset == "driving" else np.arange(len(s["kld"]))
-                          for s in (ref, other))
-        if not all(len(p) for p in picks):
+            picks = [(_subset(r, subset), _subset(o, subset)) for r, o in _zip_longest(refs, others)]
+        if not all(len(p) for pair in picks for p in pair):
             continue
-        frames = frames or len(picks[0])
+        frames = frames or len(picks[0][0])
         suffix = "" if subset == "all" else "_driving"
         for score, label, higher in METRICS:
-            a, b = ref[score][picks[0]], other[score][picks[1]]
+            a = [r[score][pick[0]] for r, pick in zip(refs, picks, strict=False)]
+            b = [o[score][pick[1]] for o, pick in zip(others, picks, strict=False)]
             out[f"{score}{suffix}"] = compare(
-                f"{label} {subset}: against {name}", [a], [b], claim="above" if higher else "below",
-                higher_is_better=higher, paired=matched is not None, items="test frames")
+                f"{label} {subset}: against {name}", a, b, claim="above" if higher else "below",
+                higher_is_better=higher, paired=matched is not None and (one_each or len(refs) == len(others)),
+                items="test frames", items_verdict=False)
     return out, frames, matched is not None
 
 
-def _driving(scores: Mapping[str, np.ndarray], name: str) -> tuple[dict[str, Comparison], int, int]:
-    """Driving frames minus traffic frames of one run on every score; the frames of each."""
-    driving = scores["driving"].astype(bool)
-    n_driving, n_traffic = int(driving.sum()), int((~driving).sum())
-    if not (n_driving and n_traffic):
+def _subset(scores: Scores, subset: str) -> np.ndarray:
+    """Indices of a run's frames of the subset ('all' or 'driving')."""
+    return np.flatnonzero(scores["driving"]) if subset == "driving" else np.arange(len(scores["kld"]))
+
+
+def _zip_longest(a: Sequence[Scores], b: Sequence[Scores]) -> list[tuple[Scores, Scores]]:
+    """Pairs of the two lists' runs, the shorter's first run standing in past its end (index picks only)."""
+    n = max(len(a), len(b))
+    return [(a[min(k, len(a) - 1)], b[min(k, len(b) - 1)]) for k in range(n)]
+
+
+def _driving(runs: Sequence[Scores], name: str) -> tuple[dict[str, Comparison], int, int]:
+    """Driving frames minus traffic frames of a model's seeds (each seed's two means paired) on every score; the
+    frames of each (of its first seed)."""
+    driving = [r["driving"].astype(bool) for r in runs]
+    n_driving, n_traffic = int(driving[0].sum()), int((~driving[0]).sum())
+    if not all(d.any() and (~d).any() for d in driving):
         return {}, n_driving, n_traffic
-    out = {score: compare(f"{label}: {name} driving vs traffic", [scores[score][driving]], [scores[score][~driving]],
-                          claim="above" if higher else "below", higher_is_better=higher, items="test frames")
+    out = {score: compare(f"{label}: {name} driving vs traffic", [r[score][d] for r, d in zip(runs, driving, strict=True)],
+                          [r[score][~d] for r, d in zip(runs, driving, strict=True)], claim="above" if higher else "below",
+                          higher_is_better=higher, items="test frames", paired_seeds=len(runs) > 1,
+                          items_verdict=False)
            for score, label, higher in METRICS}
     return out, n_driving, n_traffic
 
@@ -126,19 +154,17 @@ def build(runs: Sequence[str | Path], reference: str = REFERENCE) -> Table1:
     scores = [read_test_scores(f.parent, suffix_of_row(f))
               if test_scores_path(f.parent, suffix_of_row(f)).is_file() else None for f in files]
     table = Table1(rows, scores, reference)
-    refs: dict[str, dict[str, np.ndarray]] = {}
+    seeds: dict[tuple[str, str], list[Scores]] = {}  # (model, data set) -> its runs' scores: its seeds
     for row, mine in zip(rows, scores, strict=True):
-        if row["model"] == reference and mine is not None:
-            refs.setdefault(str(row["dataset"]), mine)
-    several = len({str(r["dataset"]) for r in rows}) > 1  # then a comparison's name says its data set
-    for row, mine in zip(rows, scores, strict=True):
-        name, data = str(row["model"]), str(row["dataset"])
-        on = f"{name} on {data or 'an unnamed data set'}" if several else name
         if mine is not None:
-            table.driving.append((name, *_driving(mine, on)))
-            table.driving_data.append(data)
-        if name != reference and data in refs and mine is not None:
-            table.against.append((name, *_against(refs[data], mine, on)))
+            seeds.setdefault((str(row["model"]), str(row["dataset"])), []).append(mine)
+    several = len({str(r["dataset"]) for r in rows}) > 1  # then a comparison's name says its data set
+    for (name, data), runs_of in seeds.items():
+        on = f"{name} on {data or 'an unnamed data set'}" if several else name
+        table.driving.append((name, *_driving(runs_of, on)))
+        table.driving_data.append(data)
+        if name != reference and (reference, data) in seeds:
+            table.against.append((name, *_against(seeds[(reference, data)], runs_of, on)))
             table.against_data.append(data)
     return table
 
@@ -149,7 +175,9 @@ def cell(c: Comparison) -> str:
 
 
 def _verdict_cell(c: Comparison | None) -> str:
-    return "n/a" if c is None else f"{cell(c)} {c.verdict}"
+    if c is None:
+        return "n/a"
+    return f"{cell(c)} {ONE_RUN if c.verdict == TOO_FEW and c.unit != 'seeds' else c.verdict}"
 
 
 def markdown(table: Table1) -> str:
@@ -179,12 +207,14 @@ def markdown(table: Table1) -> str:
                  "on \"driving frames are easier: D_KL below, CC above the traffic frames'\"\n\n"
                  + "\n".join(lines) + "\n")
     if table.against or table.driving:
-        text += ("\nIntervals: percentile bootstrap over the test frames (10,000 resamples). Each gaze model is one "
-                 "run (one seed), so they hold the test frames' noise only, not the training's; another seed would "
-                 "widen them. Two models are compared frame by frame on the frames both scored (paired; the frames "
-                 "column), else (unpaired) each side's frames are resampled apart; driving and traffic frames are "
-                 "different frames, resampled apart. Consecutive frames are not independent, so the intervals are "
-                 "narrower than the data warrant. No correction for the number of comparisons.\n")
+        text += ("\nIntervals: a model's runs are its seeds. With several seeds a side the interval is over seeds and "
+                 "frames (the crossed design where both sides scored the same frames, else a t interval over the "
+                 "seeds' means; driving against traffic pairs each seed's two means), and fewer than 3 seeds a side "
+                 "is \"too few seeds\". With one run a side it is a percentile bootstrap over that run's test frames "
+                 "(10,000 resamples), which holds the frames' noise only, not the training's, and consecutive frames "
+                 "are not independent: such a verdict is withheld (\"one run\"). Two models are compared frame by "
+                 "frame on the frames both scored (paired; the frames column), else (unpaired) each side's frames "
+                 "apart; driving and traffic frames are different frames, taken apart.\n")
     if missing:
         text += ("\nNo test_scores.npz (tested before per-frame scores were kept), no intervals: "
                  f"{', '.join(missing)}.\n")
