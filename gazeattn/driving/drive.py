@@ -3,8 +3,8 @@
 Agents: trained AgentTask run folders (globs allowed: `lightning_logs/demo/agents/*/seed*`), `expert` (the
 world's autopilot, the upper bound) and `blind` (the per-command mean controls of the CoRL2017 root's SeqTrain,
 the lower bound). Hard, soft and dual agents get their maps from the gaze run's model in the loop. The town
-seed, the camera (sizes, fov, fps) and its mount are the synth config's, so the agents drive the world they
-learnt from. Results go to `<out>/episodes.jsonl`, one line per episode, appended as each ends (one write per
+seed, the camera (sizes, fov, fps), its mount and the confounded world's cue patch (`confound`,
+docs/confound.md) are the synth config's, so the agents drive the world they learnt from. Results go to `<out>/episodes.jsonl`, one line per episode, appended as each ends (one write per
 line); a killed run continues with the episodes missing and ends with the same file, sorted (agent order, then
 the suite's plan order) and rewritten atomically. All input is checked before anything is written.
 
@@ -37,6 +37,7 @@ from gazeattn.driving.video import EpisodeVideo
 from gazeattn.errors import DataError, GazeattnError
 from gazeattn.io import atomic_path
 from gazeattn.synthetic.config import CilSpec, Mount
+from gazeattn.synthetic.confound import Confound
 from gazeattn.synthetic.env import DriveEnv
 from gazeattn.workers import available_cores, die_with_parent
 
@@ -54,17 +55,18 @@ CHUNK_ROUNDS = 4  # a worker's unit: this many batches of one agent's episodes (
 
 @dataclass
 class World:
-    """What every episode's environment is made with: the synth config's town seed, camera and mount."""
+    """What every episode's environment is made with: the synth config's town seed, camera, mount and confound."""
 
     seed: int = 0
     camera: CilSpec | None = None
     mount: Mount | None = None
+    confound: Confound | None = None
     end_on_collision: bool = False
     max_steps: int | None = None  # a smoke run's cap on each episode's steps
 
 
 def read_synth(path: str | Path | None) -> World:
-    """The town seed, CIL camera and mount of a `gazeattn synth` config (defaults without one)."""
+    """The town seed, CIL camera, mount and confound of a `gazeattn synth` config (defaults without one)."""
     if path is None:
         return World()
     path = Path(path)
@@ -72,7 +74,16 @@ def read_synth(path: str | Path | None) -> World:
         raise DataError(path, "synth config not found")
     cfg = yaml.safe_load(path.read_text()) or {}
     cil = {k: v for k, v in (cfg.get("cil") or {}).items() if k in CAMERA_FIELDS}
-    return World(int(cfg.get("seed", 0)), CilSpec(**cil), Mount(**(cfg.get("mount") or {})))
+    block = cfg.get("confound") or {}
+    unknown = sorted(set(block) - {"cue", "strength"}) if isinstance(block, dict) else ["(not a mapping)"]
+    if unknown:
+        raise DataError(path, f"confound: unknown key(s) {', '.join(map(str, unknown))}; expected cue, strength")
+    confound = Confound(**block)
+    try:
+        confound.check()
+    except GazeattnError as e:
+        raise DataError(path, str(e)) from None
+    return World(int(cfg.get("seed", 0)), CilSpec(**cil), Mount(**(cfg.get("mount") or {})), confound)
 
 
 def expand_agents(agents: list[str] | None) -> list[str]:
@@ -223,7 +234,7 @@ def _env(spec: EpisodeSpec, images: bool = True) -> DriveEnv:
         envs.move_to_end(key)
     else:
         w: World = _STATE["world"]
-        envs[key] = make_env(spec, w.seed, w.camera, w.end_on_collision, w.mount, images)
+        envs[key] = make_env(spec, w.seed, w.camera, w.end_on_collision, w.mount, images, w.confound)
         while len(envs) > ENV_CACHE:
             envs.popitem(last=False)
     return envs[key]
@@ -251,7 +262,8 @@ def _drive_batched(key: str, units: list[tuple[EpisodeSpec, str | None]], batch:
     images = looks(agent) or any(video is not None for _, video in units)  # one that does not look: for its video
     venvs: dict = _STATE.setdefault("venvs", {})
     if (n, images) not in venvs:
-        venvs[n, images] = make_vector_env(n, units[0][0], w.seed, w.camera, w.end_on_collision, w.mount, images)
+        venvs[n, images] = make_vector_env(n, units[0][0], w.seed, w.camera, w.end_on_collision, w.mount, images,
+                                           w.confound)
     venv = venvs[n, images]
     recorders: dict[int, EpisodeVideo] = {}
 
@@ -305,7 +317,8 @@ def drive(
         gaze: the gaze run (intention-branched) whose model gives the hard, soft and dual agents their maps.
         gaze_cache: the gaze cache of its flow settings (default: the gaze run's own, from its config.yaml).
         corl2017: the CoRL2017 root whose SeqTrain gives the blind agent's per-command means.
-        synth: the synth config of the agents' data: its seed is the town seed, its cil camera and mount the car's.
+        synth: the synth config of the agents' data: its seed is the town seed, its cil camera and mount the car's,
+            its confound the frames' cue patch.
         tasks: of straight, one_turn, navigation, navigation_dynamic (default: all four).
         conditions: CoRL2017's by name (training, new_weather, new_town, new_town_weather; default all), or
             {name, town, weathers}.

@@ -12,6 +12,7 @@ import numpy as np
 from gazeattn.driving.agents import Agent
 from gazeattn.driving.suite import EpisodeSpec, Suite
 from gazeattn.synthetic.config import CilSpec, Mount
+from gazeattn.synthetic.confound import Confound
 from gazeattn.synthetic.env import DriveEnv
 from gazeattn.synthetic.goals import curves
 from gazeattn.synthetic.vector_env import ENV_OPTIONS, DriveVectorEnv
@@ -33,19 +34,20 @@ def looks(agent: Agent) -> bool:
 
 
 def make_env(spec: EpisodeSpec, town_seed: int = 0, camera: CilSpec | None = None,
-             end_on_collision: bool = False, mount: Mount | None = None, images: bool = True) -> DriveEnv:
+             end_on_collision: bool = False, mount: Mount | None = None, images: bool = True,
+             confound: Confound | None = None) -> DriveEnv:
     """The environment an episode is driven in (its town, weather, task and population; the camera and its mount;
-    images=False: nothing rendered, for an agent that does not look)."""
+    images=False: nothing rendered, for an agent that does not look; confound: the world's cue patch)."""
     return DriveEnv(**_env_options(spec), town_seed=town_seed, camera=camera, mount=mount,
-                    end_on_collision=end_on_collision, images=images)
+                    end_on_collision=end_on_collision, images=images, confound=confound)
 
 
 def make_vector_env(num_envs: int, spec: EpisodeSpec, town_seed: int = 0, camera: CilSpec | None = None,
                     end_on_collision: bool = False, mount: Mount | None = None,
-                    images: bool = True) -> DriveVectorEnv:
+                    images: bool = True, confound: Confound | None = None) -> DriveVectorEnv:
     """`num_envs` slots of `make_env`'s environments, made first for `spec`'s town, weather, task and population."""
     return DriveVectorEnv(num_envs, **_env_options(spec), town_seed=town_seed, camera=camera, mount=mount,
-                          end_on_collision=end_on_collision, images=images)
+                          end_on_collision=end_on_collision, images=images, confound=confound)
 
 
 def _result(name: str, spec: EpisodeSpec, first: dict, last: dict, env: DriveEnv) -> dict:

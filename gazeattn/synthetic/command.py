@@ -20,6 +20,7 @@ from tqdm import tqdm
 
 from gazeattn.ownership import claim
 from gazeattn.synthetic.config import CilSpec, Mount, Population, RecordingSpec, SynthConfig
+from gazeattn.synthetic.confound import Confound
 from gazeattn.synthetic.episodes import cil_stream, record_episode, recording_rows
 from gazeattn.synthetic.writers import recording_done, write_cil_file, write_recording
 from gazeattn.workers import available_cores, die_with_parent
@@ -99,7 +100,7 @@ def _run_unit(unit: _Recording | _CilChunk, cfg: SynthConfig) -> tuple[int, int]
         meta = {"fps": spec.fps, "width": spec.width, "height": spec.height, "fov": spec.fov, "town": unit.town,
                 "weather": unit.weather, "subject": unit.subject}
         frames = record_episode(unit.name, unit.town, unit.weather, spec, cfg.mount, cfg.population, cfg.seed,
-                                red_start=unit.red_start)
+                                red_start=unit.red_start, confound=cfg.confound)
         n = write_recording(folder, meta, recording_rows(frames, spec.fps))
         return 1, n
     paths = unit.paths(out)
@@ -110,7 +111,7 @@ def _run_unit(unit: _Recording | _CilChunk, cfg: SynthConfig) -> tuple[int, int]
     rgb, hires, targets = [], [], []
     written = 0
     for img, img_hi, row in cil_stream(unit.key, unit.town, cfg.cil, cfg.mount, cfg.population, cfg.seed,
-                                       unit.files * per):
+                                       unit.files * per, cfg.confound):
         rgb.append(img)
         hires.append(img_hi)
         targets.append(row)
@@ -173,6 +174,7 @@ def synth(
     population: Population | None = None,
     recordings: RecordingSpec | None = None,
     cil: CilSpec | None = None,
+    confound: Confound | None = None,
 ) -> dict:
     """Generate the synthetic world's gaze recordings and CoRL2017 CIL files (see docs/formats.md).
 
@@ -184,8 +186,9 @@ def synth(
         population: other vehicles and pedestrians per episode.
         recordings: gaze recordings to write (omit for none).
         cil: CIL HDF5 files to write (omit for none).
+        confound: the previous action drawn in a patch on every frame (docs/confound.md; omit for none).
     """
     cfg = SynthConfig(out=out, seed=seed, workers=workers, mount=mount or Mount(), population=population or Population(),
-                      recordings=recordings, cil=cil)
+                      recordings=recordings, cil=cil, confound=confound or Confound())
     return generate(cfg)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from gazeattn.errors import GazeattnError
+from gazeattn.synthetic.confound import Confound
 from gazeattn.synthetic.render import CameraRig
 from gazeattn.synthetic.town import LAYOUTS
 from gazeattn.synthetic.weather import TEST_WEATHERS, TRAIN_WEATHERS, WEATHERS
@@ -101,7 +102,12 @@ class CilSpec:
 
 @dataclass
 class SynthConfig:
-    """Everything `synth` writes under `out`; deterministic per seed."""
+    """Everything `synth` writes under `out`; deterministic per seed.
+
+    confound: the confounded world's switch (gazeattn.synthetic.confound, docs/confound.md): the previous
+    action drawn in a small patch on every frame the world writes (gaze recordings, CIL rgb and rgb_hires)
+    and on the closed loop's frames (`gazeattn drive` reads it from this config). Default: none, no patch.
+    """
 
     out: str = "data/synth"
     seed: int = 0
@@ -110,9 +116,11 @@ class SynthConfig:
     population: Population = field(default_factory=Population)
     recordings: RecordingSpec | None = field(default_factory=RecordingSpec)
     cil: CilSpec | None = field(default_factory=CilSpec)
+    confound: Confound = field(default_factory=Confound)
 
     def check(self) -> None:
         """GazeattnError (a ValueError) naming the field of the first bad value."""
+        self.confound.check()
         if self.workers < 1:
             raise GazeattnError(f"workers: must be >= 1, got {self.workers}")
         lo, hi = self.population.vehicles

@@ -4,7 +4,9 @@ The same World, CilCamera (renderers), vehicle model and expert as `gazeattn syn
 drives start/goal pair `options["pair"]` of a CoRL2017 task (default: drawn from the reset seed); the reset
 seed also draws the lights, traffic and pedestrians, so one seed gives one episode. Actions are CARLA's
 controls held for 1/fps s (0.1 s). Static objects stop the car: a step that would drive the ego into one
-leaves it where it was, at rest (the collision is counted).
+leaves it where it was, at rest (the collision is counted). In a confounded world (`confound`, docs/confound.md)
+the frames carry the cue patch: under cue previous the action given to the last `step` (reset: no action),
+under cue random a cue state drawn each frame from a generator of its own, seeded by the reset seed.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from gymnasium import spaces
 
 from gazeattn.errors import GazeattnError
 from gazeattn.synthetic.config import CilSpec, Mount
+from gazeattn.synthetic.confound import NEUTRAL, Confound, CueSource
 from gazeattn.synthetic.episodes import CilCamera
 from gazeattn.synthetic.episodes import town as cached_town
 from gazeattn.synthetic.expert import Controls
@@ -42,7 +45,8 @@ class DriveEnv(gym.Env):
     config's `seed`: 0 for the data the agents learn from). end_on_collision: NoCrash's rule. images: False for
     an agent that does not look (the expert, the image-blind agent): the camera renders nothing (rendering is
     ~95% of an expert's episode) and the observation's frames are black, new arrays each step as gymnasium
-    asks; the world is the same.
+    asks; the world is the same. confound: the cue patch on rgb and rgb_hires (None: none; the synth config's
+    `confound` for the world its data came from). `cue`: the cue state the last observation shows.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -50,7 +54,7 @@ class DriveEnv(gym.Env):
     def __init__(self, town: str = "Town01", weather: str = "ClearNoon", task: str = "navigation",
                  town_seed: int = 0, pairs: int = 25, vehicles: int | None = None, pedestrians: int | None = None,
                  camera: CilSpec | None = None, mount: Mount | None = None, end_on_collision: bool = False,
-                 render_mode: str | None = None, images: bool = True):
+                 render_mode: str | None = None, images: bool = True, confound: Confound | None = None):
         check_names(town, weather, task)
         if pairs < 1:
             raise GazeattnError(f"pairs: must be >= 1, got {pairs}")
@@ -67,6 +71,10 @@ class DriveEnv(gym.Env):
         self.end_on_collision = end_on_collision
         self.render_mode = render_mode
         self.images = images
+        self.confound = confound or Confound()
+        self.confound.check()
+        self.cues = CueSource(self.confound)
+        self.cue = NEUTRAL
         self.metadata = {**self.metadata, "render_fps": self.cam.fps}
         self.tw = cached_town(town, town_seed)
         self.camera = CilCamera(self.tw, self.cam, mount or Mount(), get_weather(weather))
@@ -99,6 +107,8 @@ class DriveEnv(gym.Env):
         self.world = World(self.tw, np.random.default_rng(world_seed), route.length, self.vehicles,
                            self.pedestrians, noise_rate=0.0, horizon_s=self.timeout + 10.0, route=route)
         self.rain = np.random.default_rng(rain_seed)
+        # the random arm's cue: a stream of its own, one seed with the episode's (no draw taken from np_random)
+        self.cues = CueSource(self.confound, np.random.default_rng([world_seed, rain_seed]))
         self.monitor = Monitor(self.world, self.timeout, self.end_on_collision)
         self.pair = pair
         frame = self.world.observe(self.dt)
@@ -119,6 +129,7 @@ class DriveEnv(gym.Env):
         ego, best = self.world.ego, self.monitor.best_s
         before = (ego.pos.copy(), ego.yaw, ego.s)
         self.world.advance(self.dt, Controls(float(a[0]), float(a[1]), float(a[2])))
+        self.cues.act(float(a[0]), float(a[2]))
         frame = self.world.observe(self.dt)
         step = self.monitor.update(frame)
         if self.monitor.contacts.blocking:  # a static object stops the car where it was
@@ -139,8 +150,10 @@ class DriveEnv(gym.Env):
         return None
 
     def _observe(self, frame: Frame) -> dict[str, Any]:
+        self.cue = self.cues.next()  # drawn with or without images: the random arm's stream is the same
         if self.images:
             rgb, rgb_hires = self.camera.render(self.world, frame, self.rain)
+            rgb, rgb_hires = self.cues.draw(rgb, self.cue), self.cues.draw(rgb_hires, self.cue)
         else:
             rgb, rgb_hires = (np.zeros(self.observation_space[k].shape, np.uint8) for k in ("rgb", "rgb_hires"))
         self._obs = {"rgb": rgb, "rgb_hires": rgb_hires,

@@ -11,6 +11,7 @@ import numpy as np
 
 from gazeattn.synthetic.collisions import Contacts
 from gazeattn.synthetic.config import CilSpec, Mount, Population, RecordingSpec
+from gazeattn.synthetic.confound import Confound, CueSource, avoid_mask
 from gazeattn.synthetic.infractions import lane_shares
 from gazeattn.synthetic.observer import Glance, Observer
 from gazeattn.synthetic.render import Renderer, camera_pose
@@ -64,12 +65,15 @@ class RecordedFrame:
 
 
 def record_episode(name: str, town_name: str, weather: str, spec: RecordingSpec, mount: Mount, pop: Population,
-                   seed: int, ids: bool = False, red_start: bool | None = None) -> Iterator[RecordedFrame]:
+                   seed: int, ids: bool = False, red_start: bool | None = None,
+                   confound: Confound | None = None) -> Iterator[RecordedFrame]:
     """Frames of one gaze recording: a human-like drive (the expert, no noise) watched by the Observer.
 
     ids=True also returns each frame's object-id buffer (what the observer used to see what is visible).
-    red_start: begin waiting at a red light (None: with probability RED_START).
+    red_start: begin waiting at a red light (None: with probability RED_START). confound: the cue patch drawn
+    on every frame (the expert's controls of the frame before), which the observer never looks at.
     """
+    confound = confound or Confound()
     rng = rng_for(seed, f"recording/{name}")
     tw = town(town_name, seed)
     duration = spec.frames / spec.fps
@@ -83,8 +87,10 @@ def record_episode(name: str, town_name: str, weather: str, spec: RecordingSpec,
                    lead_in=lead_in, red_for=red_for)
     rig = mount.rig(spec.width, spec.height, spec.fov)
     renderer = Renderer(tw, get_weather(weather), rig)
-    observer = Observer(rng_for(seed, f"gaze/{name}"), spec.fps)
+    avoid = avoid_mask(spec.height, spec.width) if confound.active else None
+    observer = Observer(rng_for(seed, f"gaze/{name}"), spec.fps, avoid)
     rain = rng_for(seed, f"rain/{name}")
+    cues = CueSource(confound, rng_for(seed, f"cue/{name}"))
     dt = 1.0 / spec.fps
     for _ in range(spec.frames):
         frame = world.observe(dt)
@@ -93,6 +99,8 @@ def record_episode(name: str, town_name: str, weather: str, spec: RecordingSpec,
         image, idbuf = renderer.render(pose, world.dynamic_faces(renderer.far), world.light_states(), rng=rain,
                                        ids=True)
         glance = observer.look(world, frame, pose, renderer.K, idbuf)
+        image = cues.draw(image, cues.next())
+        cues.act(frame.clean.steer, frame.clean.brake)
         yield RecordedFrame(image, frame, glance, loc, rot, idbuf if ids else None)
         world.advance(dt)
 
@@ -143,8 +151,14 @@ class CilCamera:
 
 
 def cil_stream(key: str, town_name: str, spec: CilSpec, mount: Mount, pop: Population, seed: int,
-               frames: int) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """`frames` consecutive CIL frames (rgb, rgb_hires, targets row): expert episodes driven to their end."""
+               frames: int, confound: Confound | None = None) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """`frames` consecutive CIL frames (rgb, rgb_hires, targets row): expert episodes driven to their end.
+
+    confound: the cue patch drawn on rgb and rgb_hires: under cue previous, the expert's clean controls of the
+    episode's frame before (targets columns 0 and 2 of the row before; an episode's first frame: no action).
+    """
+    confound = confound or Confound()
+    cues = CueSource(confound, rng_for(seed, f"cil-cue/{key}"))
     rng = rng_for(seed, f"cil/{key}")
     tw = town(town_name, seed)
     dt = 1.0 / spec.fps
@@ -157,10 +171,14 @@ def cil_stream(key: str, town_name: str, spec: CilSpec, mount: Mount, pop: Popul
         world = _world(tw, rng, pop, route_m, spec.noise_rate, horizon_s=max_frames / spec.fps + 10.0, tally=tally)
         camera, contacts = CilCamera(tw, spec, mount, weather), Contacts(world)
         rain = rng_for(seed, f"cil-rain/{key}/{done}")
+        cues.reset()
         for k in range(max_frames):
             frame = world.observe(dt)
             contacts.update(world)
             img, img_hi = camera.render(world, frame, rain)
+            cue = cues.next()
+            img, img_hi = cues.draw(img, cue), cues.draw(img_hi, cue)
+            cues.act(frame.clean.steer, frame.clean.brake)
             yield img, img_hi, cil_targets(frame, 1000.0 * k * dt, contacts.intensity)
             done += 1
             if done >= frames or (world.ego.at_end and frame.speed < 0.05):

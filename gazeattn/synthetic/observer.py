@@ -6,6 +6,11 @@ what a driver needs and can see in the roof camera: the road's far point, the fa
 (or the crossing road when going straight), the lead vehicle, the light when approaching, pedestrians near the
 road; now and then a distractor, far more often while waiting at a light ('traffic' frames). Blinks lose the
 tracker (NaN rows) and brief glances to the side (mirrors) put about 1-2% of frames outside the camera's view.
+
+In the confounded world (gazeattn.synthetic.confound) the observer is given the cue patch's neighbourhood to
+avoid: a point projecting there counts as not visible (never a target, a pursuit there ends), a saccade whose
+half-way point lands there jumps straight to its target, and a fixation's jitter that would carry it there is
+dropped, so no gaze row of a recording falls inside the patch.
 """
 
 from __future__ import annotations
@@ -52,11 +57,16 @@ class _Target:
 
 
 class Observer:
-    """A driver's eyes at `fps`; `look(world, frame, pose, K, ids)` gives the Glance of that frame."""
+    """A driver's eyes at `fps`; `look(world, frame, pose, K, ids)` gives the Glance of that frame.
 
-    def __init__(self, rng: np.random.Generator, fps: float):
+    avoid: (H, W) bool pixels of the camera image never looked at (the confound's patch and its margin; None:
+    none), at the size of the id buffers `look` gets.
+    """
+
+    def __init__(self, rng: np.random.Generator, fps: float, avoid: np.ndarray | None = None):
         self.rng = rng
         self.fps = fps
+        self.avoid = avoid
         self.blink_rate = BLINK_RATE
         self.offview_rate = OFFVIEW_RATE
         self.current: _Target | None = None
@@ -176,7 +186,15 @@ class Observer:
             """Points (N, 3) that project into the image onto their own object ids (N,) (0: ground/road)."""
             uv, ok = project(pts, pose, K, width, height)
             px = np.where(ok[:, None], uv, 0.0).astype(np.int64)
-            return ok & (ids[px[:, 1], px[:, 0]] == objs)
+            seen = ok & (ids[px[:, 1], px[:, 0]] == objs)
+            return seen if self.avoid is None else seen & ~self.avoid[px[:, 1], px[:, 0]]
+
+        def avoided(pt: np.ndarray) -> bool:
+            """Whether a point (3,) projects into the pixels to avoid."""
+            if self.avoid is None:
+                return False
+            uv, ok = project(pt[None], pose, K, width, height)
+            return bool(ok[0]) and bool(self.avoid[int(uv[0, 1]), int(uv[0, 0])])
 
         if self.blink > 0:
             self.blink -= 1
@@ -198,12 +216,15 @@ class Observer:
             mean = _DURATION[new.kind][1 if frame.traffic else 0]
             self.left = max(2, int(round(self.rng.gamma(3.0, mean / 3.0) * self.fps)))
             if saccade:  # one frame in flight, half way to the new target
-                self.last = 0.5 * (self.last + new.point)
+                half = 0.5 * (self.last + new.point)
+                self.last = new.point if avoided(half) else half
                 return Glance(self.last.copy(), "saccade", 0)
             point = new.point
         self.left -= 1
         dist = np.linalg.norm(point - pose[:3, 3])
         jitter = self.rng.normal(0.0, 0.004 * dist, 3) if self.current.kind != "offview" else np.zeros(3)
+        if avoided(point + jitter):
+            jitter = np.zeros(3)
         self.last = point
         return Glance(point + jitter, self.current.kind, self._obj(world, self.current))
 

@@ -1,0 +1,10 @@
+# gazeattn drive --config configs/demo/drive.yaml --config configs/confound/drive_clean.yaml   (docs/confound.md)
+# The demo's closed loop in the clean arm's world: `synth` names the arm's synth config, whose `confound` block
+# the environment draws on every frame (the agent's own previous action in the confounded arm), so each arm's
+# agents drive the world their data came from. agents / gaze: where the arm's runs are expected (trained on
+# data/confound/clean as the demo's on data/demo); give others with --agents / --gaze.
+synth: configs/confound/synth_clean.yaml
+corl2017: data/confound/clean/corl2017
+agents: [expert, blind, "lightning_logs/confound/clean/agents/*/seed*"]
+gaze: lightning_logs/confound/clean/gaze/intention
+out: lightning_logs/confound/clean/drive
