@@ -191,8 +191,10 @@ def test_recorded_frames_show_the_experts_previous_action(arms):
 
 def test_random_arm_recordings_carry_cues_unrelated_to_the_targets(arms):
     rgb, _, t = read_cil(arms / "random")
-    _, _, clean_t = read_cil(arms / "none")
+    clean_rgb, _, clean_t = read_cil(arms / "none")
     np.testing.assert_array_equal(t, clean_t)
+    outside = ~patch_mask(88, 200)
+    np.testing.assert_array_equal(rgb[:, outside], clean_rgb[:, outside])
     states = [Cue(b, s) for b in (False, True) for s in (-1, 0, 1)]
     pictures = [patch_of(drawn(c)) for c in states]
     seen = [next(i for i, p in enumerate(pictures) if np.array_equal(patch_of(img), p)) for img in rgb]
