@@ -10,7 +10,8 @@ tracker (NaN rows) and brief glances to the side (mirrors) put about 1-2% of fra
 In the confounded world (gazeattn.synthetic.confound) the observer is given the cue patch's neighbourhood to
 avoid: a point projecting there counts as not visible (never a target, a pursuit there ends), a saccade whose
 half-way point lands there jumps straight to its target, and a fixation's jitter that would carry it there is
-dropped, so no gaze row of a recording falls inside the patch.
+dropped, so no gaze row of a recording falls inside the patch (the one unchecked point, the fallback when
+nothing is visible, is the road 15 m straight ahead: the image's centre column, far from a corner patch).
 """
 
 from __future__ import annotations
