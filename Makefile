@@ -9,7 +9,7 @@ STUDY_CONFIG ?= configs/study/pipeline.yaml
 SEEDS_CONFIG ?= configs/study/seeds.yaml
 TEST_WORKERS ?= 2   # pytest-xdist workers of `make test` (the tests run one torch thread each)
 
-.PHONY: help install test demo study study-seeds bench gpu-check lint clean
+.PHONY: help install test demo study study-seeds study-methods bench gpu-check lint clean
 
 help:
 	@echo "make install  create $(VENV), install $(TORCH) first (CPU build here), then gazeattn[dev]"
@@ -17,6 +17,7 @@ help:
 	@echo "make demo     run the whole paper on the synthetic world -> reports/demo/report.md"
 	@echo "make study    does attention help the agents? 3 training-set sizes x 6 agents x 5 seeds -> reports/study/report.md"
 	@echo "make study-seeds  the study, then its six agents at the largest size with 20 seeds each -> reports/study_seeds/report.md"
+	@echo "make study-methods  the study, then the six gaze methods at its largest size -> reports/study_methods/report.md"
 	@echo "make bench    run every benchmark in benchmarks/"
 	@echo "make gpu-check  paper-size agent and gaze steps and a tiny fit + test on this machine's GPU (docs/gpu.md)"
 	@echo "make lint     ruff"
@@ -48,6 +49,10 @@ study: $(BIN)/gazeattn
 # the study first (its stages are skipped when complete), then its largest size's six agents with 20 seeds each
 study-seeds: study
 	$(BIN)/gazeattn demo --config $(SEEDS_CONFIG)
+
+# the study first, then the six gaze methods at its largest size beside its raw, hard, dual and dual_raw
+study-methods: study
+	$(BIN)/gazeattn demo --config configs/study/methods.yaml
 
 bench: $(BIN)/gazeattn
 	@for f in benchmarks/bench_*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done

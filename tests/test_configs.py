@@ -17,10 +17,12 @@ from gazeattn.pipeline import Pipeline
 # the synthetic world's pipelines (demo, paper, study and the study's seeds) and the real data sets'
 # (configs/datasets/<name>)
 PIPELINES = tuple(sorted(p.relative_to(ROOT).as_posix()
-                         for pattern in ("*/pipeline.yaml", "study/seeds.yaml", "datasets/*/pipeline.yaml")
+                         for pattern in ("*/pipeline.yaml", "study/seeds.yaml", "study/methods.yaml",
+                                         "datasets/*/pipeline.yaml")
                          for p in (ROOT / "configs").glob(pattern)))
 DATASETS = ("bdda", "dada", "dreyevr", "dreyeve")
 SIZE = "train_files"  # the study's training-set size: a foreach value the pipeline hands as an argument
+ARM = "arm"  # the confounded world's arm (clean, previous, random): its data and runs are in a folder of its own
 
 
 def _name(pipeline: str) -> str:
@@ -28,6 +30,12 @@ def _name(pipeline: str) -> str:
     study/seeds)."""
     path = Path(pipeline)
     return path.parent.name if path.name == "pipeline.yaml" else f"{path.parent.name}/{path.stem}"
+
+
+def _arm_roots(roots: dict[str, str], extra: dict) -> dict[str, str]:
+    """A confounded-world arm's roots: its data, runs and report each in the arm's folder of the pipeline's."""
+    arm = extra.get(ARM)
+    return {k: str(Path(v, arm)) if arm and k in ("data", "logs", "report") else v for k, v in roots.items()}
 
 
 def _roots(pipeline: str) -> dict[str, str]:
@@ -75,8 +83,8 @@ def _fit_cases():
 
 @pytest.mark.parametrize(("pipeline", "stage", "extra"), list(_fit_cases()))
 def test_fit_stage_configs_parse_and_use_the_pipeline_roots(pipeline, stage, extra, capsys):
-    roots = _roots(pipeline)
-    expander = Pipeline(Path(roots["logs"]), roots, cli=lambda argv: 0)
+    expander = Pipeline(Path(_roots(pipeline)["logs"]), _roots(pipeline), cli=lambda argv: 0)
+    roots = _arm_roots(_roots(pipeline), extra)
     run = expander.fill(stage.run_name or stage.name, extra)
     configs = [arg for path in stage.configs() for arg in ("--config", str(ROOT / expander.fill(path, extra)))]
     handed = [expander.fill(a, extra) for a in stage.args]
@@ -85,13 +93,14 @@ def test_fit_stage_configs_parse_and_use_the_pipeline_roots(pipeline, stage, ext
     if size is not None:  # one overlay for every size: the size is the one argument the configs cannot hold
         assert alone["data"]["init_args"][SIZE] is None and piped["data"]["init_args"][SIZE] == size
         alone["data"]["init_args"][SIZE] = size
+    arm = extra.get(ARM, "")
     assert alone == piped  # the configs' own paths are the pipeline's: nothing points elsewhere
     logger = alone["trainer"]["logger"]["init_args"]
     assert Path(logger["save_dir"], logger["name"]) == Path(roots["logs"])
     # run alone, a fit lands in the run folder the pipeline gives it (a size's runs: in the size's folder, given
     # as the seeds' folders are, --trainer.logger.init_args.version)
     version = logger["version"].replace("{seed}", str(alone["seed_everything"]))  # agents: seed{seed}
-    assert version == (run if size is None else run.replace(f"files{size}/", ""))
+    assert version == (run if size is None else run.replace(f"files{size}/", "")).removeprefix(f"{arm}/")
     data = alone["data"]["init_args"]
     if "cache" in data:
         assert Path(data["cache"]) == Path(roots["data"], "gaze_cache")
@@ -124,7 +133,7 @@ def _run_cases():
 
 @pytest.mark.parametrize(("pipeline", "command", "extra"), list(_run_cases()))
 def test_command_stage_configs_parse_and_use_the_pipeline_roots(pipeline, command, extra, capsys):
-    roots = _roots(pipeline)
+    roots = _arm_roots(_roots(pipeline), extra)
     argv = shlex.split(command)
     argv = [str(ROOT / a) if a.startswith("configs/") else a for a in argv]
     configs = [argv[i + 1] for i, a in enumerate(argv) if a == "--config"]
@@ -144,7 +153,7 @@ def test_command_stage_configs_parse_and_use_the_pipeline_roots(pipeline, comman
         given = alone["data"]["init_args"]["attention_root"]
         assert Path(given or Path(alone["data"]["init_args"]["root"], "attention")) == _attention(roots)
     elif argv[0] == "drive":  # the drive, the paper's NoCrash-style one beside it, or the study's seeds' drive
-        drives = (logs / "drive", logs / "drive_nocrash", logs / "drive_seeds")
+        drives = (logs / "drive", logs / "drive_nocrash", logs / "drive_seeds", logs / "drive_methods")
         assert Path(alone["out"]) in drives and Path(alone["corl2017"]) == _corl2017(roots)
         assert Path(alone["gaze"]) == logs / "gaze" / "intention"
         assert _agent_runs(logs, extra) in alone["agents"]

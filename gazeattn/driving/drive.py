@@ -108,12 +108,17 @@ def expand_agents(agents: list[str] | None) -> list[str]:
 
 def build_agents(keys: list[str], gaze: str | None, gaze_cache: str | None,
                  corl2017: str | None, speed_factor: float = 25.0) -> dict[str, Agent]:
-    """{key: agent} (models loaded and checked: another model class, an attention agent without a gaze run)."""
+    """{key: agent} (models loaded and checked: another model class, an attention agent without a gaze run); the
+    gaze run is loaded only where an agent looks through it (a drive of raw agents needs none to exist)."""
+    from gazeattn.data.driving_batch import ATTENTION_INPUTS
     from gazeattn.driving.attention import OnlineAttention
-    from gazeattn.driving.checkpoint_agent import CheckpointAgent
+    from gazeattn.driving.checkpoint_agent import CheckpointAgent, loop_input
+    from gazeattn.driving.loading import RunConfig
 
-    online = OnlineAttention.from_run(gaze, gaze_cache) if gaze is not None else None
-    runs = {key: CheckpointAgent.from_run(key, online) for key in keys if key not in ("expert", "blind")}
+    checkpoints = [key for key in keys if key not in ("expert", "blind")]
+    needs_gaze = any(loop_input(RunConfig(key)) in ATTENTION_INPUTS for key in checkpoints)
+    online = OnlineAttention.from_run(gaze, gaze_cache) if gaze is not None and needs_gaze else None
+    runs = {key: CheckpointAgent.from_run(key, online) for key in checkpoints}
     agents: dict[str, Agent] = {}
     for key in keys:
         if key == "expert":
