@@ -26,16 +26,15 @@ import numpy as np
 from gazeattn import ownership
 from gazeattn.data.sidecars import read_mean_map as read_sidecar_mean_map
 from gazeattn.data.sidecars import read_sidecar_row
-from gazeattn.driving.drive import EPISODES, VIDEOS
 from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
 from gazeattn.reports import figures, learning, table1, table3
 from gazeattn.reports.blind import BLIND_AGENTS
+from gazeattn.reports.rows import DriveNames, Inputs, write_rows
 from gazeattn.reports.table2 import (
     CONTROL,
     Against,
     blind_fraction,
-    blind_table_rows,
     collect,
     comparisons,
     held_out_files,
@@ -350,18 +349,20 @@ def drive_findings(lines: Sequence[Mapping], table: Sequence[Mapping], offline: 
     return out
 
 
-def drive_section(drive: Path, out: Path, offline: Mapping[str, Mapping], which: str = "") -> list[str]:
+def drive_section(drive: Path, out: Path, offline: Mapping[str, Mapping], which: str = "",
+                  names: DriveNames | None = None) -> list[str]:
     """Table III, its figure, the videos and the closed-loop claims, from a drive folder's episodes; `offline`:
-    Table II's summaries of the same agents; `which`: a sentence on which runs drove."""
+    Table II's summaries of the same agents; `which`: a sentence on which runs drove; `names`: how the text names
+    the episodes and the videos (default: the folder's, linked from `out`; shipped rows keep the original's)."""
     lines = table3.collect([drive])
     table3_md = table3.write_table(lines, out / "table3.md")
     rows = table3.summarise(lines)
     figures.figure_driving(rows, out / "fig_driving.png")
-    videos = sorted((drive / VIDEOS).glob("*.mp4"))
-    links = [f"[{v.stem}]({os.path.relpath(v, out)})" for v in videos]
+    names = names or DriveNames.of(drive, out)
+    links = names.links
     return [
         "## Table III: closed-loop driving (beyond the paper)", "",
-        f"Every agent drives the CoRL2017 suite in the synthetic world (`gazeattn drive`, {drive / EPISODES}); "
+        f"Every agent drives the CoRL2017 suite in the synthetic world (`gazeattn drive`, {names.episodes}); "
         "hard, soft and dual agents get their attention from the intention-branched model online."
         + (f" {which}" if which else ""), "",
         table3_md, "",
@@ -372,9 +373,10 @@ def drive_section(drive: Path, out: Path, offline: Mapping[str, Mapping], which:
     ]
 
 
-def attribution_section(folder: Path, out: Path) -> list[str]:
-    """Where the agents look: `gazeattn attribution`'s table and figure from `folder`, linked from `out`."""
-    path = folder / "attribution.md"
+def attribution_section(folder: Path, out: Path, source: Path | None = None) -> list[str]:
+    """Where the agents look: `gazeattn attribution`'s table and figure from `folder`, linked from `out`; `source`:
+    the folder its table is read from (default `folder`; shipped rows hold a copy)."""
+    path = (source or folder) / "attribution.md"
     if not path.is_file():
         raise DataError(path, "missing: run `gazeattn attribution --out` into this folder first (or drop attribution)")
     figure = os.path.relpath(folder / "fig_attribution.png", out)
@@ -393,9 +395,9 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine() or "unknown"
 
 
-def machine_section(runs: Iterable[tuple[str, str, Path]]) -> list[str]:
-    """Where the digits come from: this machine's CPU and each agent run's trainer precision (its config.yaml);
-    `runs`: (agent label, seed, run folder) of every agent run, in the order to list them."""
+def machine_section(runs: Iterable[tuple[str, str, Path]], cpu: str | None = None) -> list[str]:
+    """Where the digits come from: the CPU (`cpu`, default this machine's) and each agent run's trainer precision
+    (its config.yaml); `runs`: (agent label, seed, run folder) of every agent run, in the order to list them."""
     used: dict[str, dict[str, list[str]]] = {}
     for label, seed, run in runs:
         precision = run_precision(run) or "not recorded"
@@ -404,7 +406,7 @@ def machine_section(runs: Iterable[tuple[str, str, Path]]) -> list[str]:
     precisions = "; ".join(f"{p} for {r}" for p, r in sorted(listed.items()))
     return [
         "## Where these digits come from", "",
-        f"This report was written on a CPU {cpu_model()}. The agents' trainer precision (each run's config.yaml, "
+        f"This report was written on a CPU {cpu or cpu_model()}. The agents' trainer precision (each run's config.yaml, "
         f"where gazeattn.precision put bf16-mixed if the device computes bf16 natively, else 32-true): {precisions}. "
         "Another CPU (other kernels, another thread count) or another precision gives other digits, and near a "
         "boundary another verdict. A claim whose verdict would differ between precisions cannot be checked within "
@@ -429,6 +431,8 @@ def report(
     drive_run: str | None = None,
     attribution: str | None = None,
     notes: str = "",
+    rows: Path | None = None,
+    rows_out: Path | None = None,
 ) -> Path:
     """Write `<out>/report.md`: the verdict on each of the paper's claims, Table I, Table II (mean/std over seeds,
     intervals against raw), the learning speed, Figures 4, 5 and 7 as PNGs, and (given a drive) Table III.
@@ -452,23 +456,33 @@ def report(
         attribution: the folder (under `out`, or absolute) where `gazeattn attribution` wrote where the agents
             look; none: no such section.
         notes: free text appended to the report (e.g. what was measured about run time).
+        rows: a folder of shipped rows (`rows_out` of an earlier report) to read in place of `logs` and
+            `cil_root` (gazeattn.reports.rows): the same tables and text, byte for byte, without runs or data;
+            Figures 4 and 5 (frames of the data and of the gaze run) are then not drawn, only linked.
+        rows_out: also write the rows this report reads into this folder.
     """
-    ownership.claim(out, "gazeattn report")
-    logs, out, cil_root = Path(logs), Path(out), Path(cil_root)
+    what = "gazeattn report"
+    args = {"gaze_runs": gaze_runs, "agents": agents, "seeds": seeds, "agent_run": agent_run, "lam": lam,
+            "speed_factor": speed_factor, "drive_run": drive_run, "attribution": attribution, "notes": notes}
+    ownership.claim(out, what)
+    if rows_out is not None:
+        ownership.check_claim(rows_out, what)
+    inputs = Inputs.open(logs, cil_root, rows, what, args)
+    logs, out = inputs.logs, Path(out)
     out.mkdir(parents=True, exist_ok=True)
     gaze = table1.build([logs / r for r in gaze_runs])
     table1_md = table1.write(gaze, out / "table1.md")
     runs = [logs / agent_run.format(agent=a, seed=s) for a in agents for s in seeds]
     rows = collect(runs)
-    rows += blind_table_rows(cil_root, speed_factor, hold_out=held_out_files(rows))
+    hold_out = held_out_files(rows)
+    rows += inputs.blind_rows(None, hold_out, speed_factor)
     versus = comparisons(rows)
     table2_md = write_table(rows, out / "table2.md", versus)
     summary = {str(e["agent"]): e for e in summarise(rows)}
     per_town = {t: {str(e["agent"]): e for e in summarise(rows, t)} for t in towns_of(rows)}
 
     blind = summary[BLIND_AGENTS[0]]
-    on = learning.curve_split(cil_root, held_out_files(rows), {m: float(blind[f"{m}_mean"]) for m in ("mse", "mae")},
-                              speed_factor)
+    on = inputs.curves(None, hold_out, {m: float(blind[f"{m}_mean"]) for m in ("mse", "mae")}, speed_factor)
     curves = {}
     tag = "test" if on.words == "test" else "val"
     fig7 = {column: f"fig7_{tag}_{column}.png" for column in ("mae", "mse")}
@@ -480,11 +494,18 @@ def report(
                                     "band: min to max)",
                               levels={"image-blind (per-command mean)": float(on.floor[column])})
     speed = learning.build(curves["mae"], float(on.floor["mae"]), curves_on=on.split)
-    image, attention, mean_map = _mask_example(cil_root, mask_split, mask_frame,
-                                               None if attention_root is None else Path(attention_root))
-    figures.figure_masks(image, attention, mean_map, lam, out / "fig4_masks.png")
-    frames, predicted, truth = _examples(logs / examples_run)
-    figures.figure_predictions(list(frames[:4]), list(predicted[:4]), list(truth[:4]), out / "fig5_predictions.png")
+    if inputs.shipped:
+        print("report: fig4_masks.png and fig5_predictions.png are not in the shipped rows (frames): linked, not drawn")
+    else:
+        image, attention, mean_map = _mask_example(Path(cil_root), mask_split, mask_frame,
+                                                   None if attention_root is None else Path(attention_root))
+        figures.figure_masks(image, attention, mean_map, lam, out / "fig4_masks.png")
+        frames, predicted, truth = _examples(logs / examples_run)
+        figures.figure_predictions(list(frames[:4]), list(predicted[:4]), list(truth[:4]),
+                                   out / "fig5_predictions.png")
+    cpu = inputs.cpu(cpu_model())
+    drive = inputs.drive(drive_run, out) if drive_run else None
+    attribution_at = out / attribution if attribution else None
 
     text = [
         "# gazeattn report", "",
@@ -498,7 +519,8 @@ def report(
         "last column holds 5% over the whole table (Holm's step-down on the claims' p-values, the family every "
         "measured claim). The intervals are in the tables below.", "",
         verdict_markdown(verdict_rows(gaze, versus, speed)), "",
-        *machine_section((a, str(s), logs / agent_run.format(agent=a, seed=s)) for a in agents for s in seeds), "",
+        *machine_section(((a, str(s), logs / agent_run.format(agent=a, seed=s)) for a in agents for s in seeds),
+                         cpu), "",
         "## Table I: gaze prediction", "", table1_md, "",
         "## Table II: driving agents (offline, test set)", "",
         "blind_mean predicts the mean training target of each command without looking at a frame; blind_speed "
@@ -508,8 +530,8 @@ def report(
         "## Learning speed (Figure 7's curves)", "", learning.markdown(speed), "",
         "## Also measured", "",
         *[f"- {line}" for line in findings(summary, rows, per_town)], "",
-        *(drive_section(logs / drive_run, out, summary) if drive_run else []),
-        *(attribution_section(out / attribution, out) if attribution else []),
+        *(drive_section(drive[0], out, summary, names=drive[1]) if drive else []),
+        *(attribution_section(attribution_at, out, inputs.attribution(attribution_at)) if attribution_at else []),
         "## Figures", "",
         f"Figure 7: {on.words} MAE of the agents during training (the line: the mean over seeds; the band: the "
         "seeds' range, min to max, at each validation); dashed: the image-blind predictor", "",
@@ -519,7 +541,10 @@ def report(
         "Figure 5: ground-truth (top) and predicted (bottom) attention on test frames", "",
         "![Figure 5](fig5_predictions.png)", "",
     ]
-    return write_report(out, text, notes, "report")
+    path = write_report(out, text, notes, "report")
+    if rows_out is not None:
+        write_rows(rows_out, inputs, what, args, runs, [logs / r for r in gaze_runs], cpu, drive, attribution_at)
+    return path
 
 
 def write_report(out: Path, text: list[str], notes: str, label: str) -> Path:

@@ -34,6 +34,7 @@ from gazeattn.reports.report import (
     ClaimEvidence,
     agent_claims,
     attribution_section,
+    cpu_model,
     drive_section,
     gaze_claims,
     holm_rows,
@@ -41,11 +42,11 @@ from gazeattn.reports.report import (
     verdict_markdown,
     write_report,
 )
+from gazeattn.reports.rows import Inputs, write_rows
 from gazeattn.reports.table2 import (
     CONTROL,
     REFERENCE,
     Against,
-    blind_table_rows,
     collect,
     comparisons,
     held_out_files,
@@ -109,13 +110,16 @@ def _trained(rows: Sequence[dict], what: str) -> list[str]:
     return sorted(values, key=float)
 
 
-def build_size(files: int, agents: Sequence[str], seeds: Sequence[int], logs: Path, agent_run: str,
-               cil_root: Path, speed_factor: float = 25.0) -> Size:
+def build_size(files: int, agents: Sequence[str], seeds: Sequence[int], inputs: Inputs, agent_run: str,
+               speed_factor: float = 25.0) -> Size:
     """Table II's rows and comparisons, the curves, the learning speed and the agents' claims of one size (the runs
-    `agent_run` names with train_files=files); the image-blind floor fit on the same first `files` files."""
+    `agent_run` names with train_files=files, under `inputs.logs`); the image-blind floor fit on the same first
+    `files` files (from the data, or as the rows hold it)."""
+    logs = inputs.logs
     runs = {a: [logs / agent_run.format(train_files=files, agent=a, seed=s) for s in seeds] for a in agents}
     rows = collect([r for a in agents for r in runs[a]])
-    rows += blind_table_rows(cil_root, speed_factor, files, held_out_files(rows))
+    hold_out = held_out_files(rows)
+    rows += inputs.blind_rows(files, hold_out, speed_factor)
     frames = _trained(rows, "train_frames")
     if len(frames) > 1:
         raise DataError(logs / agent_run.format(train_files=files, agent="*", seed="*"),
@@ -124,8 +128,7 @@ def build_size(files: int, agents: Sequence[str], seeds: Sequence[int], logs: Pa
     summary = {str(e["agent"]): e for e in summarise(rows)}
     curves = {a: [read_curve(run, "mae") for run in runs[a]] for a in agents}
     blind = summary[BLIND_AGENTS[0]]
-    on = learning.curve_split(cil_root, held_out_files(rows), {m: float(blind[f"{m}_mean"]) for m in ("mse", "mae")},
-                              speed_factor, files)
+    on = inputs.curves(files, hold_out, {m: float(blind[f"{m}_mean"]) for m in ("mse", "mae")}, speed_factor)
     speed = learning.build(curves, float(on.floor["mae"]), curves_on=on.split)
     return Size(files, float(frames[0]) if frames else None, rows, versus, summary, curves, speed,
                 agent_claims(versus, speed), on)
@@ -324,6 +327,8 @@ def study_report(
     drive_run: str | None = "drive",
     attribution: str | None = None,
     notes: str = "",
+    rows: Path | None = None,
+    rows_out: Path | None = None,
 ) -> Path:
     """Write `<out>/report.md`: does human attention help the agents, across training-set sizes (module docstring).
 
@@ -343,15 +348,25 @@ def study_report(
         attribution: the folder (under `out`, or absolute) where `gazeattn attribution` wrote where the agents
             (of the largest size) look; none: no such section.
         notes: free text appended to the report.
+        rows: a folder of shipped rows (`rows_out` of an earlier report) to read in place of `logs` and
+            `cil_root` (gazeattn.reports.rows): the same tables and text, byte for byte, without runs or data.
+        rows_out: also write the rows this report reads into this folder (the runs' rows, test frames, curves,
+            precision and held-out files, the drive's episodes, the image-blind floors, the attribution table).
     """
-    ownership.claim(out, "gazeattn study-report")
-    logs, out, cil_root = Path(logs), Path(out), Path(cil_root)
+    what = "gazeattn study-report"
+    args = {"gaze_runs": gaze_runs, "agents": agents, "seeds": seeds, "sizes": sizes, "agent_run": agent_run,
+            "speed_factor": speed_factor, "drive_run": drive_run, "attribution": attribution, "notes": notes}
+    ownership.claim(out, what)
+    if rows_out is not None:
+        ownership.check_claim(rows_out, what)
+    inputs = Inputs.open(logs, cil_root, rows, what, args)
+    logs, out = inputs.logs, Path(out)
     if not sizes or sorted(sizes) != list(sizes) or len(set(sizes)) != len(sizes):
         raise DataError("sizes", f"expected training-set sizes (train files) smallest first, got {sizes}")
     out.mkdir(parents=True, exist_ok=True)
     gaze = table1.build([logs / r for r in gaze_runs])
     table1_md = table1.write(gaze, out / "table1.md")
-    built = [build_size(n, agents, seeds, logs, agent_run, cil_root, speed_factor) for n in sizes]
+    built = [build_size(n, agents, seeds, inputs, agent_run, speed_factor) for n in sizes]
     largest = built[-1]
 
     _figure(built, agents, out / "fig_versus_size.png")
@@ -372,8 +387,11 @@ def study_report(
         ]
 
     rows = study_verdict_rows(gaze, built)
-    runs = ((f"{a} ({s.label})", str(k), logs / agent_run.format(train_files=s.files, agent=a, seed=k))
-            for s in built for a in agents for k in seeds)
+    runs = [(f"{a} ({s.label})", str(k), logs / agent_run.format(train_files=s.files, agent=a, seed=k))
+            for s in built for a in agents for k in seeds]
+    cpu = inputs.cpu(cpu_model())
+    drive = inputs.drive(drive_run, out) if drive_run else None
+    attribution_at = out / attribution if attribution else None
     which = (f"At the largest training-set size only ({largest.label}): every seed of every agent there, "
              "the expert and the image-blind agent.")
     text = [
@@ -396,7 +414,7 @@ def study_report(
         "of every measured claim in it, Table I's and each claim at each size. The intervals are in the tables "
         "below.", "",
         verdict_markdown(rows), "",
-        *machine_section(runs), "",
+        *machine_section(runs, cpu), "",
         "## Each agent against raw, by training-set size", "",
         "The relative difference of the mean test MAE over seeds, (agent − raw) / raw (dual against dual_raw: "
         "(dual − dual_raw) / dual_raw), with its 95% interval (two-level bootstrap: seeds, then each seed's test "
@@ -405,9 +423,13 @@ def study_report(
         versus_markdown(built, agents), "",
         "## Learning speed and Table II, by training-set size", "",
         *per_size,
-        *(drive_section(logs / drive_run, out, largest.summary, which) if drive_run else []),
-        *(attribution_section(out / attribution, out) if attribution else []),
+        *(drive_section(drive[0], out, largest.summary, which, drive[1]) if drive else []),
+        *(attribution_section(attribution_at, out, inputs.attribution(attribution_at)) if attribution_at else []),
         "## Table I: gaze prediction", "", table1_md, "",
     ]
-    return write_report(out, text, notes, "study report")
+    path = write_report(out, text, notes, "study report")
+    if rows_out is not None:
+        write_rows(rows_out, inputs, what, args, [run for _, _, run in runs], [logs / r for r in gaze_runs], cpu,
+                   drive, attribution_at)
+    return path
 
