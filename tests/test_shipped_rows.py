@@ -4,6 +4,7 @@ tiny study's rows.)"""
 
 from __future__ import annotations
 
+import gzip
 import json
 import shutil
 from pathlib import Path
@@ -64,7 +65,9 @@ def test_the_demo_report_from_its_rows_alone_is_byte_equal(tmp_path, monkeypatch
                                                      "val_curve.csv"]
     assert yaml.safe_load((run / "config.yaml").read_text()) == {"trainer": {"precision": "bf16-mixed"}}
     np.testing.assert_array_equal(read_test_frames(run)["ae"], read_test_frames(logs / "agents/dual/seed2")["ae"])
-    assert (rows / "gaze/ib/test_scores.npz").is_file() and (rows / "drive/episodes.jsonl").is_file()
+    assert (rows / "gaze/ib/test_scores.npz").is_file() and not (rows / "drive/episodes.jsonl").exists()
+    with gzip.open(rows / "drive/episodes.jsonl.gz") as f:  # the lines as the report read them
+        assert [json.loads(line) for line in f] == _drive_lines()
     assert (rows / "attribution/attribution.md").read_text() == ATTRIBUTION
     assert (rows / "blind/all_files/table2_row.csv").is_file() and not (rows / "drive/videos").exists()
     floor = json.loads((rows / "blind/all_files/floor.json").read_text())
@@ -106,3 +109,6 @@ def test_rows_refuse_other_arguments_and_a_second_export_replaces_the_first(tmp_
     with pytest.raises(GazeattnError, match="holds files gazeattn did not write"):
         report_module.report(**args, logs=logs, out=out, cil_root=cil, rows_out=foreign)
     assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
+    with pytest.raises(GazeattnError, match="rows_out holds files that are no report's rows"):
+        report_module.report(**args, logs=logs, out=out, cil_root=cil, rows_out=out)  # the report's own folder
+    assert (out / "report.md").is_file()

@@ -11,7 +11,9 @@ process of its own: the start-ups outweigh these runs of a few steps)."""
 from __future__ import annotations
 
 import json
+import shutil
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +23,7 @@ from config_helpers import ROOT
 from driving_helpers import write_cil_root
 from test_comparison_tables import FRAMES, NOISE
 from test_report import GAZE, _drive_lines, _runs, _verdicts
+from test_shipped_rows import assert_same_report
 
 from gazeattn.cli import main
 from gazeattn.reports import study
@@ -60,7 +63,7 @@ OVERRIDES = {
               "--workers", "1"],  # in this process: 2 workers' start-up is 3x this drive's 6 short episodes
     "attribution": ["--frames", "4", "--steps", "4"],
     "report": ["--sizes", json.dumps(SIZES), "--agents", json.dumps(TINY_AGENTS), "--seeds", json.dumps(SEEDS),
-               "--gaze_runs", json.dumps(GAZE_RUNS)],
+               "--gaze_runs", json.dumps(GAZE_RUNS), "--rows_out", "reports/study/rows"],  # the rows, to ship
 }
 # the stages run: all but the fused model (Table I's claims need IB and one other scored model, the mean map)
 ONLY = ["synth", "prepare", "gaze_branches", "gaze_intention", "gaze_baselines", "attention", "agents", "drive",
@@ -83,8 +86,8 @@ def run_tiny_study(workspace: Path, jobs: int = 1) -> float:
 SEEDS_MORE = [*SEEDS, 3]  # the seeds pipeline: the tiny study's seeds (skipped as complete) and one more
 SEEDS_OVERRIDES = {"agents_seeds": AGENTS, "drive_seeds": OVERRIDES["drive"],
                    "report_seeds": ["--sizes", json.dumps(SIZES[-1:]), "--agents", json.dumps(TINY_AGENTS),
-                                    "--seeds", json.dumps(SEEDS_MORE),
-                                    "--gaze_runs", json.dumps(GAZE_RUNS)]}
+                                    "--seeds", json.dumps(SEEDS_MORE), "--gaze_runs", json.dumps(GAZE_RUNS),
+                                    "--rows_out", "reports/study_seeds/rows"]}
 
 
 def run_tiny_seeds(workspace: Path) -> None:
@@ -116,14 +119,36 @@ def _tiny_study(folder: Path) -> Path:
     return path
 
 
-def test_the_study_pipeline_runs_at_tiny_sizes(tmp_path):
-    workspace = tmp_path / "study"
-    workspace.mkdir()
+@dataclass(frozen=True)
+class TinyStudy:
+    """The tiny study's workspace after the study and the seeds pipeline, and what the study left before the seeds
+    pipeline ran: its agent runs, the largest size's `.done` times and its times.md."""
+
+    workspace: Path
+    runs: list[str]
+    done: dict[Path, int]
+    study_times: str
+
+
+@pytest.fixture(scope="module")
+def tiny_study(tmp_path_factory) -> TinyStudy:
+    """The tiny study, then the seeds pipeline on its roots (one run for the module's tests: ~30-40 s)."""
+    workspace = tmp_path_factory.mktemp("study")
     (workspace / "configs").symlink_to(ROOT / "configs", target_is_directory=True)
     run_tiny_study(workspace, jobs=1)
-    logs, out = workspace / "lightning_logs/study", workspace / "reports/study"
+    logs = workspace / "lightning_logs/study"
     runs = sorted(p.parent.relative_to(logs).as_posix() for p in logs.glob("agents/*/*/*/" + TABLE2_ROW))
-    assert runs == [f"agents/files{n}/{a}/seed{s}" for n in SIZES for a in sorted(TINY_AGENTS) for s in SEEDS]
+    done = {p: p.stat().st_mtime_ns for p in logs.glob(f"agents/files{SIZES[-1]}/*/seed*/.done")}
+    study_times = (logs / "pipeline/times.md").read_text()
+    run_tiny_seeds(workspace)
+    return TinyStudy(workspace, runs, done, study_times)
+
+
+def test_the_study_pipeline_runs_at_tiny_sizes(tiny_study):
+    workspace = tiny_study.workspace
+    logs, out = workspace / "lightning_logs/study", workspace / "reports/study"
+    assert tiny_study.runs == [f"agents/files{n}/{a}/seed{s}" for n in SIZES for a in sorted(TINY_AGENTS)
+                               for s in SEEDS]
     for n in SIZES:  # each run trained on its size's first files: 8 frames a file
         assert read_table2_rows(logs / f"agents/files{n}/dual/seed2" / TABLE2_ROW)[0]["train_frames"] == 8 * n
     drove = {json.loads(line)["run"] for line in (logs / "drive/episodes.jsonl").read_text().splitlines()}
@@ -145,9 +170,7 @@ def test_the_study_pipeline_runs_at_tiny_sizes(tmp_path):
 
     # the seeds pipeline on the same roots: the study's runs kept, one more seed of each agent at the largest size
     # trained, every seed driven (seeds 1-2 as the study's drive drove them, line for line), a report
-    done = {p: p.stat().st_mtime_ns for p in logs.glob(f"agents/files{SIZES[-1]}/*/seed*/.done")}
-    study_times = (logs / "pipeline/times.md").read_text()
-    run_tiny_seeds(workspace)
+    done, study_times = tiny_study.done, tiny_study.study_times
     assert (logs / "pipeline/times.md").read_text() == study_times  # the seeds' times beside the study's
     assert "| agents_seeds | 6 | 2 |" in (logs / "pipeline/times_seeds.md").read_text()
     assert {p: p.stat().st_mtime_ns for p in done} == done and len(done) == len(TINY_AGENTS) * len(SEEDS)
@@ -166,6 +189,42 @@ def test_the_study_pipeline_runs_at_tiny_sizes(tmp_path):
     assert "Agents raw, dual, 3 seeds each, at one training-set size (16 frames: the first files of SeqTrain)" in text
     assert "dual (16 frames) seeds 1 2 3" in text and "## Table III" in text and "## Where the agents look" not in text
 
+
+
+def _without_rows_out(args: list[str]) -> list[str]:
+    at = args.index("--rows_out")
+    return args[:at] + args[at + 2:]
+
+
+def test_the_study_reports_from_their_shipped_rows_alone_are_byte_equal(tiny_study, tmp_path, monkeypatch):
+    """A fresh clone holding the rows alone (no lightning_logs, no data) writes both reports' tables and text
+    again, byte for byte; the per-frame errors travel compressed."""
+    reports = tiny_study.workspace / "reports"
+    clone = tmp_path / "clone"
+    clone.mkdir()
+    (clone / "configs").symlink_to(ROOT / "configs", target_is_directory=True)
+    for name in ("study", "study_seeds"):
+        shutil.copytree(reports / name / "rows", clone / "shipped" / name)
+    rows = clone / "shipped/study"
+    assert sorted(p.relative_to(rows).as_posix() for p in rows.glob("agents/files2/dual/seed1/*")) == [
+        "agents/files2/dual/seed1/config.yaml", "agents/files2/dual/seed1/table2_row.csv",
+        "agents/files2/dual/seed1/test_frames.npz", "agents/files2/dual/seed1/val_curve.csv"]
+    assert yaml.safe_load((rows / "agents/files2/dual/seed1/config.yaml").read_text())["data"] == {
+        "init_args": {"val_files": 1}}  # the validation file the image-blind floor leaves out
+    assert {p.parent.name for p in rows.glob("blind/*/floor.json")} == {f"files{n}" for n in SIZES}
+    with np.load(rows / "agents/files2/dual/seed1/test_frames.npz") as f:
+        assert f.zip.infolist()[0].compress_type == 8  # deflated: np.savez_compressed
+    monkeypatch.chdir(clone)
+    assert main(["study-report", "--config", "configs/study/report.yaml", *_without_rows_out(OVERRIDES["report"]),
+                 "--rows", "shipped/study"]) == 0
+    assert main(["study-report", "--config", "configs/study/report.yaml", "--config",
+                 "configs/study/report_seeds.yaml", *_without_rows_out(SEEDS_OVERRIDES["report_seeds"]),
+                 "--rows", "shipped/study_seeds"]) == 0
+    assert not (clone / "lightning_logs").exists() and not (clone / "data").exists()
+    for name in ("study", "study_seeds"):
+        assert_same_report(reports / name, clone / "reports" / name)
+    assert "## Table III" in (clone / "reports/study/report.md").read_text()
+    assert (clone / "reports/study/fig_versus_size.png").stat().st_size > 0  # drawn again from the rows
 
 
 # --- the report on hand-made runs -----------------------------------------------------------------------------

@@ -30,7 +30,7 @@ from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
 from gazeattn.reports import figures, learning, table1, table3
 from gazeattn.reports.blind import BLIND_AGENTS
-from gazeattn.reports.rows import DriveNames, Inputs, write_rows
+from gazeattn.reports.rows import Drive, DriveNames, Inputs, check_rows_out, write_rows
 from gazeattn.reports.table2 import (
     CONTROL,
     Against,
@@ -349,16 +349,16 @@ def drive_findings(lines: Sequence[Mapping], table: Sequence[Mapping], offline: 
     return out
 
 
-def drive_section(drive: Path, out: Path, offline: Mapping[str, Mapping], which: str = "",
-                  names: DriveNames | None = None) -> list[str]:
-    """Table III, its figure, the videos and the closed-loop claims, from a drive folder's episodes; `offline`:
-    Table II's summaries of the same agents; `which`: a sentence on which runs drove; `names`: how the text names
-    the episodes and the videos (default: the folder's, linked from `out`; shipped rows keep the original's)."""
-    lines = table3.collect([drive])
+def drive_section(drive: Path | Drive, out: Path, offline: Mapping[str, Mapping], which: str = "") -> list[str]:
+    """Table III, its figure, the videos and the closed-loop claims, from a drive folder's episodes (or a `Drive`:
+    its lines and how the text names them, as shipped rows keep them); `offline`: Table II's summaries of the same
+    agents; `which`: a sentence on which runs drove."""
+    if not isinstance(drive, Drive):
+        drive = Drive(drive, DriveNames.of(drive, out), table3.collect([drive]))
+    lines, names = drive.lines, drive.names
     table3_md = table3.write_table(lines, out / "table3.md")
     rows = table3.summarise(lines)
     figures.figure_driving(rows, out / "fig_driving.png")
-    names = names or DriveNames.of(drive, out)
     links = names.links
     return [
         "## Table III: closed-loop driving (beyond the paper)", "",
@@ -466,7 +466,7 @@ def report(
             "speed_factor": speed_factor, "drive_run": drive_run, "attribution": attribution, "notes": notes}
     ownership.claim(out, what)
     if rows_out is not None:
-        ownership.check_claim(rows_out, what)
+        check_rows_out(rows_out, what)
     inputs = Inputs.open(logs, cil_root, rows, what, args)
     logs, out = inputs.logs, Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -530,7 +530,7 @@ def report(
         "## Learning speed (Figure 7's curves)", "", learning.markdown(speed), "",
         "## Also measured", "",
         *[f"- {line}" for line in findings(summary, rows, per_town)], "",
-        *(drive_section(drive[0], out, summary, names=drive[1]) if drive else []),
+        *(drive_section(drive, out, summary) if drive else []),
         *(attribution_section(attribution_at, out, inputs.attribution(attribution_at)) if attribution_at else []),
         "## Figures", "",
         f"Figure 7: {on.words} MAE of the agents during training (the line: the mean over seeds; the band: the "

@@ -12,7 +12,7 @@ logs tree:
     <agent run>/val_curve.csv        Figure 7's curve
     <agent run>/config.yaml          the run's trainer.precision and data.init_args.val_files alone
     <gaze run>/table1_row[.<data set>].csv and test_scores[.<data set>].npz
-    <drive run>/episodes.jsonl
+    <drive run>/episodes.jsonl.gz    the drive's episode lines (gzip)
     blind/<size>/table2_row.csv      Table II's image-blind rows, fit on the size's training files
     blind/<size>/floor.json          their fit (files held out, speed factor), the curves' split and its floor
     attribution/attribution.md       `gazeattn attribution`'s table
@@ -25,6 +25,7 @@ files beside it). Every other figure is drawn again from the rows.
 
 from __future__ import annotations
 
+import gzip
 import json
 import os
 import shutil
@@ -37,8 +38,9 @@ import yaml
 
 from gazeattn import ownership
 from gazeattn.driving.drive import EPISODES, VIDEOS
-from gazeattn.errors import DataError
+from gazeattn.errors import DataError, GazeattnError
 from gazeattn.io import atomic_path
+from gazeattn.reports import table3
 from gazeattn.reports.learning import CurveSplit, curve_split
 from gazeattn.reports.table2 import blind_table_rows
 from gazeattn.runs import (
@@ -55,9 +57,10 @@ from gazeattn.runs import (
     write_table2_row,
 )
 
-__all__ = ["MANIFEST", "Inputs", "DriveNames", "write_rows"]
+__all__ = ["MANIFEST", "Drive", "DriveNames", "Inputs", "check_rows_out", "write_rows"]
 
 MANIFEST = "rows.json"
+EPISODES_GZ = EPISODES + ".gz"  # the drive's episode lines, gzipped (a 2,900-episode drive: 1.8 MB, 53 KB)
 BLIND = "blind"
 FLOOR = "floor.json"
 ATTRIBUTION = "attribution"
@@ -80,6 +83,15 @@ class DriveNames:
         """The names of the drive folder `drive` as a report in `out` gives them."""
         videos = sorted((drive / VIDEOS).glob("*.mp4"))
         return cls(str(drive / EPISODES), tuple(f"[{v.stem}]({os.path.relpath(v, out)})" for v in videos))
+
+
+@dataclass(frozen=True)
+class Drive:
+    """A drive as a report reads it: its folder, how the report names it, its episode lines."""
+
+    folder: Path
+    names: DriveNames
+    lines: list[dict]
 
 
 @dataclass(frozen=True)
@@ -177,15 +189,20 @@ class Inputs:
         """The CPU the report names: the rows' (the machine that wrote them), else `here`."""
         return str(self.manifest["cpu"]) if self.shipped else here
 
-    def drive(self, drive_run: str, out: Path) -> tuple[Path, DriveNames]:
-        """The drive folder to read and how the report names it (from the rows: as the report that wrote them)."""
+    def drive(self, drive_run: str, out: Path) -> Drive:
+        """A drive's episodes and how the report names them (from the rows: as the report that wrote them)."""
         folder = self.logs / drive_run
         if not self.shipped:
-            return folder, DriveNames.of(folder, out)
+            return Drive(folder, DriveNames.of(folder, out), table3.collect([folder]))
         names = self.manifest.get("drive")
         if not names:
             raise DataError(self.logs / MANIFEST, "drive: the rows hold no drive (give drive_run null)")
-        return folder, DriveNames(names["episodes"], tuple(names["links"]))
+        path = folder / EPISODES_GZ
+        if not path.is_file():
+            raise DataError(path, "missing: the rows hold no episodes of this drive")
+        with gzip.open(path, "rb") as f:
+            lines = [json.loads(line) for line in f.read().splitlines() if line.strip()]
+        return Drive(folder, DriveNames(names["episodes"], tuple(names["links"])), lines)
 
     def attribution(self, folder: Path) -> Path:
         """Where the attribution table is read: `folder`, or the rows' copy."""
@@ -260,15 +277,25 @@ def _floor_files(floors: Mapping[int | None, Floor], dest: Path) -> None:
         (folder / FLOOR).write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
 
 
+def check_rows_out(dest: str | Path, what: str) -> None:
+    """Refuse (one line) a rows folder `what` may not write: a folder of the user's (`ownership.check_claim`), or
+    one of gazeattn's holding anything but earlier rows (a report's folder, say), which the export would replace."""
+    dest = Path(dest)
+    ownership.check_claim(dest, what)
+    if dest.is_dir() and not (dest / MANIFEST).is_file() and any(p.name != ownership.MARKER for p in dest.iterdir()):
+        raise GazeattnError(f"{dest}: rows_out holds files that are no report's rows (no {MANIFEST}), and the rows "
+                            "replace the whole folder: give a new or empty folder")
+
+
 def write_rows(dest: str | Path, inputs: Inputs, command: str, args: Mapping[str, object], agent_runs: Iterable[Path],
-               gaze_runs: Sequence[Path], cpu: str, drive: tuple[Path, DriveNames] | None = None,
+               gaze_runs: Sequence[Path], cpu: str, drive: Drive | None = None,
                attribution: Path | None = None) -> Path:
     """Write the rows of a report `command` (its `args`) read from `inputs` (the runs and the data) as `dest`: a
     temporary folder beside it, swapped in once whole (a previous export there goes then)."""
     if inputs.shipped:
         raise DataError(dest, "rows_out: the rows are written from the runs, not from other rows")
     dest, logs = Path(dest), inputs.logs
-    ownership.check_claim(dest, command)
+    check_rows_out(dest, command)
     old = dest.with_name(f".{dest.name}.{os.getpid()}.old")
     with atomic_path(dest) as tmp:
         ownership.claim(tmp, command)
@@ -276,19 +303,21 @@ def write_rows(dest: str | Path, inputs: Inputs, command: str, args: Mapping[str
             _agent_files(run, logs, tmp)
         for run in gaze_runs:
             _gaze_files(run, logs, tmp)
-        names = None
         if drive is not None:
-            folder, names = drive
-            _copy(folder / EPISODES, logs, tmp)
+            target = tmp / _relative(drive.folder, logs) / EPISODES_GZ
+            target.parent.mkdir(parents=True, exist_ok=True)
+            with open(target, "wb") as f, gzip.GzipFile(filename="", mode="wb", fileobj=f, mtime=0) as g:
+                g.write("".join(json.dumps(line) + "\n" for line in drive.lines).encode())
         if attribution is not None:
             target = tmp / ATTRIBUTION / "attribution.md"
             target.parent.mkdir(parents=True)
             shutil.copyfile(attribution / "attribution.md", target)
         _floor_files(inputs.floors, tmp)
         manifest = {"command": command, "logs": str(logs), "cpu": cpu, "args": _plain(dict(args)),
-                    "drive": None if names is None else {"episodes": names.episodes, "links": list(names.links)}}
+                    "drive": None if drive is None else {"episodes": drive.names.episodes,
+                                                         "links": list(drive.names.links)}}
         (tmp / MANIFEST).write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
-        if dest.exists():  # a marked root (check_claim): an earlier export, or a folder holding only the marker
+        if dest.exists():  # earlier rows, or a folder holding only the marker (check_rows_out)
             os.replace(dest, old)
     shutil.rmtree(old, ignore_errors=True)
     return dest

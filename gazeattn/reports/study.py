@@ -42,7 +42,7 @@ from gazeattn.reports.report import (
     verdict_markdown,
     write_report,
 )
-from gazeattn.reports.rows import Inputs, write_rows
+from gazeattn.reports.rows import Inputs, check_rows_out, write_rows
 from gazeattn.reports.table2 import (
     CONTROL,
     REFERENCE,
@@ -358,7 +358,7 @@ def study_report(
             "speed_factor": speed_factor, "drive_run": drive_run, "attribution": attribution, "notes": notes}
     ownership.claim(out, what)
     if rows_out is not None:
-        ownership.check_claim(rows_out, what)
+        check_rows_out(rows_out, what)
     inputs = Inputs.open(logs, cil_root, rows, what, args)
     logs, out = inputs.logs, Path(out)
     if not sizes or sorted(sizes) != list(sizes) or len(set(sizes)) != len(sizes):
@@ -423,7 +423,7 @@ def study_report(
         versus_markdown(built, agents), "",
         "## Learning speed and Table II, by training-set size", "",
         *per_size,
-        *(drive_section(drive[0], out, largest.summary, which, drive[1]) if drive else []),
+        *(drive_section(drive, out, largest.summary, which) if drive else []),
         *(attribution_section(attribution_at, out, inputs.attribution(attribution_at)) if attribution_at else []),
         "## Table I: gaze prediction", "", table1_md, "",
     ]

@@ -11,8 +11,8 @@ since a seed fixes the training order: seed k of both saw the same batches), eac
 test frames (`test_frames.npz`) where every run kept them, else the rows' per-seed scalars (the table says so).
 With fewer than 3 seeds a side the verdict is "too few seeds" (docs/statistics.md: below that no interval
 here holds its 95%); one seed on each side shows the frames' interval alone, no verdict; with one seed on one
-side only, no interval. The probability of improvement is computed as rliable defines it
-(gazeattn.stats.improvement re-implements it; rliable is not a dependency)."""
+side only, no interval. The probability of improvement: rliable's definition, re-implemented
+(gazeattn.stats.improvement; rliable is not a dependency)."""
 
 from __future__ import annotations
 

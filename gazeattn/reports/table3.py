@@ -321,8 +321,8 @@ INTERVAL_NOTE = (
     "Against raw the interval is a t interval over seeds: where every seed of both drove the same episodes, the "
     "crossed design's (its variance from the seeds x episodes components, each counted once: a route hard for both "
     "counts on both alike), paired by seed where both agents are the same seeds; fewer than 3 seeds a side: \"too "
-    "few seeds\" (docs/statistics.md). P(improvement) is computed as rliable defines it (re-implemented; rliable "
-    "is not a dependency). "
+    "few seeds\" (docs/statistics.md). P(improvement): rliable's definition, re-implemented "
+    "(gazeattn.stats.improvement; rliable is not a dependency). "
     "The expert and the image-blind agent are the bounds, not compared."
 )
 
