@@ -9,7 +9,9 @@ step-down on the claims' p-values, which invert the same intervals: `holm_rows`)
 margin in its name ("within ±10% of raw (equivalence)"). The report also states the CPU
 it was written on and each agent run's trainer precision: other hardware or precision gives other digits.
 gazeattn.reports.study builds the study's report (several training-set sizes) from the same pieces: the claims'
-comparisons (`gaze_claims`, `agent_claims`), the verdict table, the machine and the closed-loop sections."""
+comparisons (`gaze_claims`, `agent_claims`), the verdict table, the machine and the closed-loop sections. Both
+write the rows they read with `--rows_out` and write themselves again from rows with `--rows`
+(gazeattn.reports.rows)."""
 
 from __future__ import annotations
 

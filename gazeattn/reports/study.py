@@ -15,6 +15,8 @@ those runs and writes `<out>/report.md` with:
   image-blind floor fit on the same training files) and Figure 7; Table III at the largest size; Table I;
 - the CPU and the agents' trainer precision.
 Nothing here computes a statistic: every interval and verdict comes from the tables' code and gazeattn.stats.
+`--rows_out` also writes the rows the report read, and `--rows` writes the same tables and text again from them
+alone, without the runs or the data (gazeattn.reports.rows).
 """
 
 from __future__ import annotations
