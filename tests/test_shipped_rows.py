@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from test_report import AGENTS, GAZE, SEEDS, _drive_lines, _pipeline_outputs
+from test_report import AGENTS, GAZE_RUNS, SEEDS, _drive_lines, _pipeline_outputs
 
 from gazeattn import ownership
 from gazeattn.errors import DataError, GazeattnError
@@ -48,7 +48,7 @@ def _demo(tmp_path: Path) -> tuple[Path, Path, dict]:
     ownership.claim(tmp_path / "out", "test")
     (tmp_path / "out/attribution").mkdir()
     (tmp_path / "out/attribution/attribution.md").write_text(ATTRIBUTION)
-    args = {"gaze_runs": list(GAZE), "agents": AGENTS, "seeds": SEEDS, "examples_run": "gaze/ib", "mask_frame": 25,
+    args = {"gaze_runs": GAZE_RUNS, "agents": AGENTS, "seeds": SEEDS, "examples_run": "gaze/ib", "mask_frame": 25,
             "drive_run": "drive", "attribution": "attribution", "notes": "timed nowhere"}
     return logs, cil, args
 
@@ -65,7 +65,7 @@ def test_the_demo_report_from_its_rows_alone_is_byte_equal(tmp_path, monkeypatch
                                                      "val_curve.csv"]
     assert yaml.safe_load((run / "config.yaml").read_text()) == {"trainer": {"precision": "bf16-mixed"}}
     np.testing.assert_array_equal(read_test_frames(run)["ae"], read_test_frames(logs / "agents/dual/seed2")["ae"])
-    assert (rows / "gaze/ib/test_scores.npz").is_file() and not (rows / "drive/episodes.jsonl").exists()
+    assert (rows / "gaze/ib/seed2/test_scores.npz").is_file() and not (rows / "drive/episodes.jsonl").exists()
     with gzip.open(rows / "drive/episodes.jsonl.gz") as f:  # the lines as the report read them
         assert [json.loads(line) for line in f] == _drive_lines()
     assert (rows / "attribution/attribution.md").read_text() == ATTRIBUTION
@@ -97,7 +97,7 @@ def test_rows_refuse_other_arguments_and_a_second_export_replaces_the_first(tmp_
     with pytest.raises(DataError, match=r"rows.json: args.seeds: the rows are of \[1, 2, 3\], this report asks"):
         report_module.report(**{**args, "seeds": [1, 2]}, out=tmp_path / "again", rows=rows)
     with pytest.raises(DataError, match="command: written by 'gazeattn report', read by 'gazeattn study-report'"):
-        study_report(gaze_runs=list(GAZE), agents=AGENTS, seeds=SEEDS, sizes=[1], out=tmp_path / "s", rows=rows)
+        study_report(gaze_runs=GAZE_RUNS, agents=AGENTS, seeds=SEEDS, sizes=[1], out=tmp_path / "s", rows=rows)
     # two seeds now: the export is the new one alone (seed 3's folders gone), written whole
     report_module.report(**{**args, "seeds": [1, 2]}, logs=logs, out=out, cil_root=cil, rows_out=rows)
     assert not (rows / "agents/raw/seed3").exists() and (rows / "agents/raw/seed2/table2_row.csv").is_file()

@@ -22,7 +22,8 @@ import yaml
 from config_helpers import ROOT
 from driving_helpers import write_cil_root
 from test_comparison_tables import FRAMES, NOISE
-from test_report import GAZE, _drive_lines, _runs, _verdicts
+from test_report import GAZE_RUNS as SEEDED_GAZE_RUNS
+from test_report import _drive_lines, _runs, _verdicts
 from test_shipped_rows import assert_same_report
 
 from gazeattn.cli import main
@@ -257,7 +258,7 @@ def _report(tmp_path: Path, maes: dict, drive: bool = False) -> str:
         (logs / "drive").mkdir(parents=True)
         (logs / "drive/episodes.jsonl").write_text("".join(json.dumps(x) + "\n" for x in _drive_lines()))
     agents = list(next(iter(maes.values())))
-    path = study.study_report(gaze_runs=list(GAZE), agents=agents, seeds=[1, 2, 3], sizes=sorted(maes), logs=logs,
+    path = study.study_report(gaze_runs=SEEDED_GAZE_RUNS, agents=agents, seeds=[1, 2, 3], sizes=sorted(maes), logs=logs,
                               out=tmp_path / "out", cil_root=cil, drive_run="drive" if drive else None)
     return path.read_text()
 
