@@ -13,3 +13,4 @@ mask_frame: 120
 lam: 0.5
 drive_run: drive   # Table III from the drive stage's episodes
 attribution: attribution   # where the agents look: the attribution stage's folder under out
+rows_out: reports/demo/rows   # what the report read (docs/results/README.md): it writes the same tables again from them

@@ -12,3 +12,4 @@ agent_run: agents/files{train_files}/{agent}/seed{seed}
 cil_root: data/study/corl2017
 drive_run: drive   # Table III from the drive stage's episodes (the largest size's agents)
 attribution: attribution   # where the agents look: the attribution stage's folder under out
+rows_out: reports/study/rows   # what the report read (docs/results/README.md): it writes the same tables again from them

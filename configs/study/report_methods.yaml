@@ -6,3 +6,4 @@ agents: [raw, hard, dual, dual_raw, gmd, agil, visarl, cgl, gabril, gril]
 sizes: [240]
 drive_run: drive_methods
 attribution: null
+rows_out: reports/study_methods/rows

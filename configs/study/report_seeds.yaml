@@ -6,3 +6,4 @@ seeds: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
 sizes: [240]
 drive_run: drive_seeds
 attribution: null
+rows_out: reports/study_seeds/rows

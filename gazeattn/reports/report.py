@@ -467,6 +467,8 @@ def report(
     args = {"gaze_runs": gaze_runs, "agents": agents, "seeds": seeds, "agent_run": agent_run, "lam": lam,
             "speed_factor": speed_factor, "drive_run": drive_run, "attribution": attribution, "notes": notes}
     ownership.claim(out, what)
+    if rows is not None:
+        rows_out = None  # a report written from rows has nothing to add to them (a config's rows_out is for runs)
     if rows_out is not None:
         check_rows_out(rows_out, what)
     inputs = Inputs.open(logs, cil_root, rows, what, args)
