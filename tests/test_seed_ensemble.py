@@ -1,0 +1,168 @@
+"""SeedEnsemble: N seeds of an agent as one model are N lone nets (forward, gradients, Adam steps, state dicts)."""
+
+import pytest
+import torch
+
+from gazeattn.metrics.control import task_weighted_mse
+from gazeattn.models.cil import CIL, DualBranchCIL
+from gazeattn.models.seed_ensemble import SeedEnsemble, build, grouped_frames
+
+WIDTH, B, SEEDS = 0.125, 4, (3, 7, 11)
+LR = 2e-3
+
+
+def lone_nets(cls, seeds=SEEDS) -> list:
+    """Each seed's net as a lone `gazeattn fit --seed_everything seed` builds it."""
+    nets = []
+    for seed in seeds:
+        torch.manual_seed(seed)
+        nets.append(cls(WIDTH, dropout=0.0))
+    return nets
+
+
+def seed_batches(n: int, seed: int) -> dict[str, torch.Tensor]:
+    """Batches of n seeds, (N, B, ...): frames, masked frames, speed, command, target, all different per seed."""
+    g = torch.Generator().manual_seed(seed)
+    image = torch.rand(n, B, 3, 88, 200, generator=g)
+    return {"image": image, "image_masked": image * torch.rand(n, B, 1, 88, 200, generator=g),
+            "speed": torch.rand(n, B, 1, generator=g), "command": torch.randint(0, 5, (n, B), generator=g),
+            "target": torch.rand(n, B, 4, generator=g)}
+
+
+def one(batch: dict[str, torch.Tensor], i: int) -> dict[str, torch.Tensor]:
+    return {k: v[i] for k, v in batch.items()}
+
+
+def ensemble_loss(ensemble: SeedEnsemble, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+    """The sum over seeds of each seed's task-weighted MSE on its batch: seed i's gradient is its lone loss's."""
+    preds = ensemble(batch)
+    return sum(task_weighted_mse(preds[i], batch["target"][i]) for i in range(ensemble.n))
+
+
+def assert_states_equal(state: dict, lone: dict, rtol: float = 0.0, atol: float = 0.0) -> None:
+    """The same keys in the same order, shapes, dtypes and values (bit for bit unless a tolerance is given)."""
+    assert list(state) == list(lone)
+    for key in lone:
+        assert state[key].shape == lone[key].shape and state[key].dtype == lone[key].dtype, key
+        torch.testing.assert_close(state[key], lone[key], rtol=rtol, atol=atol, msg=key)
+
+
+@pytest.mark.parametrize("cls", [CIL, DualBranchCIL])
+@pytest.mark.parametrize("kernels", ["lone", "batched"])
+def test_forward_equals_each_lone_net_on_its_batch(cls, kernels):
+    nets = lone_nets(cls)
+    ensemble = build(cls, SEEDS, kernels=kernels, width=WIDTH, dropout=0.0)
+    batch = seed_batches(len(SEEDS), 0)
+    exact = kernels == "lone"
+    out = ensemble(batch)  # train mode: batch statistics, and the running ones updated
+    assert out.shape == (len(SEEDS), B, 4)
+    for i, net in enumerate(nets):
+        lone = net(one(batch, i))
+        if exact:
+            assert torch.equal(out[i], lone)
+        else:
+            torch.testing.assert_close(out[i], lone, rtol=1e-5, atol=1e-5)
+        state = ensemble.seed_state_dict(i)
+        assert int(state["control.joint.0.weight"].shape[0]) == 64
+        for key in (k for k in state if "running" in k or "tracked" in k):
+            torch.testing.assert_close(state[key], net.state_dict()[key], rtol=0 if exact else 1e-5,
+                                       atol=0 if exact else 1e-6, msg=key)
+    assert not torch.allclose(out[0], out[1])  # the seeds are different nets
+    ensemble.eval()
+    with torch.no_grad():
+        out = ensemble(batch)
+        for i, net in enumerate(nets):
+            lone = net.eval()(one(batch, i))
+            if exact:
+                assert torch.equal(out[i], lone)
+            else:
+                torch.testing.assert_close(out[i], lone, rtol=1e-5, atol=1e-5)
+
+
+def test_grouped_frames_is_a_view_of_seed_interleaved_memory():
+    memory = torch.arange(3 * 5 * 4 * 2 * 3, dtype=torch.float32).reshape(3, 5, 4, 2, 3)  # (B, H, W, N, 3)
+    frames = memory.permute(3, 0, 4, 1, 2)  # (N, B, 3, H, W)
+    grouped = grouped_frames(frames)
+    assert grouped.shape == (3, 6, 5, 4) and grouped.data_ptr() == memory.data_ptr()
+    assert torch.equal(grouped[:, 3:], frames[1])  # seed 1's channels are 3..5
+    assert torch.equal(grouped[2, 4, 1, 3], memory[2, 1, 3, 1, 1])
+
+
+@pytest.mark.parametrize("cls", [CIL, DualBranchCIL])
+@pytest.mark.parametrize(("threads", "fused"), [(1, True), (2, True), (1, False)])
+def test_training_steps_equal_lone_runs(cls, threads, fused):
+    """One step: each seed's gradients and Adam's updated weights; then two more: the lone runs' state dicts, bit for
+    bit with torch's default Adam; fused, to float rounding (its vector loop splits a stacked tensor elsewhere
+    than the lone ones: a few weights 1 ulp apart after 3 steps)."""
+    nets = lone_nets(cls)
+    ensemble = build(cls, SEEDS, threads=threads, width=WIDTH, dropout=0.0)
+    adam = {"fused": True} if fused else {}  # fused: what gazeattn.precision chooses for fp32 agents on a CPU
+    opt = torch.optim.Adam(ensemble.parameters(), lr=LR, **adam)
+    lone_opts = [torch.optim.Adam(net.parameters(), lr=LR, **adam) for net in nets]
+    first = "convs.0.weight" if cls is CIL else "convs_raw.0.weight"
+    start = ensemble.seed_state_dict(0)[first]
+    for step in range(3):
+        batch = seed_batches(len(SEEDS), 10 + step)
+        opt.zero_grad()
+        ensemble_loss(ensemble, batch).backward()
+        for i, (net, lone_opt) in enumerate(zip(nets, lone_opts, strict=True)):
+            lone_opt.zero_grad()
+            task_weighted_mse(net(one(batch, i)), batch["target"][i]).backward()
+            if step == 0:
+                for key, p in net.named_parameters():
+                    assert torch.equal(ensemble.stacked(key).grad[i], p.grad), key
+        opt.step()
+        for lone_opt in lone_opts:
+            lone_opt.step()
+        if step == 0:  # Adam's first step moves every weight by lr * g / |g|
+            moved = ensemble.seed_state_dict(0)[first] - start
+            assert moved.abs().max() == pytest.approx(LR, rel=1e-3)
+    for i, net in enumerate(nets):
+        assert_states_equal(ensemble.seed_state_dict(i), net.state_dict(), *((1e-6, 1e-8) if fused else (0, 0)))
+
+
+def test_batched_kernels_give_the_lone_gradients_to_float_rounding():
+    nets = lone_nets(CIL)
+    ensemble = build(CIL, SEEDS, kernels="batched", width=WIDTH, dropout=0.0)
+    batch = seed_batches(len(SEEDS), 5)
+    ensemble_loss(ensemble, batch).backward()
+    for i, net in enumerate(nets):
+        task_weighted_mse(net(one(batch, i)), batch["target"][i]).backward()
+        for key, p in net.named_parameters():
+            grad = ensemble.stacked(key).grad[i]
+            if key.startswith("convs.") and key.endswith("bias") and int(key.split(".")[1]) % 3 == 0:
+                # a conv bias before batch norm has gradient 0: both are float noise, far below the weights'
+                assert grad.abs().max() < 1e-5 and p.grad.abs().max() < 1e-5, key
+                continue
+            assert (grad - p.grad).norm() <= 1e-5 * p.grad.norm(), key
+
+
+def test_lone_state_dicts_round_trip_exactly():
+    for cls in (CIL, DualBranchCIL):
+        nets = lone_nets(cls)
+        ensemble = SeedEnsemble(nets)
+        for i, net in enumerate(nets):
+            state = ensemble.seed_state_dict(i)
+            assert_states_equal(state, net.state_dict())
+            fresh = cls(WIDTH, dropout=0.0)
+            fresh.load_state_dict(state, strict=True)
+            assert_states_equal(fresh.state_dict(), net.state_dict())
+        assert_states_equal(build(cls, SEEDS, width=WIDTH, dropout=0.0).seed_state_dict(2), nets[2].state_dict())
+        ensemble.load_seed_state_dict(0, nets[1].state_dict())  # seed 0's slot now holds net 1
+        assert_states_equal(ensemble.seed_state_dict(0), nets[1].state_dict())
+        assert_states_equal(ensemble.seed_state_dict(1), nets[1].state_dict())
+        assert not torch.equal(ensemble.seed_state_dict(2)["image_fc.0.0.weight"], nets[1].state_dict()["image_fc.0.0.weight"])
+
+
+def test_refuses_mixed_nets_and_foreign_state_dicts():
+    with pytest.raises(ValueError, match="one of"):
+        SeedEnsemble([CIL(WIDTH), DualBranchCIL(WIDTH)])
+    with pytest.raises(ValueError, match="other layer sizes"):
+        SeedEnsemble([CIL(WIDTH), CIL(0.25)])
+    with pytest.raises(ValueError, match="kernels"):
+        SeedEnsemble([CIL(WIDTH)], kernels="vmap")
+    ensemble = SeedEnsemble(lone_nets(CIL, (0, 1)))
+    with pytest.raises(KeyError, match="missing"):
+        ensemble.load_seed_state_dict(0, DualBranchCIL(WIDTH).state_dict())
+    with pytest.raises(IndexError):
+        ensemble.seed_state_dict(2)
