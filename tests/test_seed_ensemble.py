@@ -1,8 +1,15 @@
-"""SeedEnsemble: N seeds of an agent as one model are N lone nets (forward, gradients, Adam steps, state dicts)."""
+"""SeedEnsemble: N seeds of an agent as one model are N lone nets (forward, gradients, Adam steps, state dicts);
+the seed loader gives each seed its lone run's batches."""
 
 import pytest
 import torch
+from driving_helpers import write_cil_split
+from torch.utils.data import DataLoader
 
+from gazeattn.data.driving_batch import ModelBatchCollate
+from gazeattn.data.driving_datamodule import DrivingDataModule
+from gazeattn.data.resumable import EpochSampler
+from gazeattn.data.seed_batches import seed_loader
 from gazeattn.metrics.control import task_weighted_mse
 from gazeattn.models.cil import CIL, DualBranchCIL
 from gazeattn.models.seed_ensemble import SeedEnsemble, build, grouped_frames
@@ -166,3 +173,36 @@ def test_refuses_mixed_nets_and_foreign_state_dicts():
         ensemble.load_seed_state_dict(0, DualBranchCIL(WIDTH).state_dict())
     with pytest.raises(IndexError):
         ensemble.seed_state_dict(2)
+
+
+def test_seed_loader_gives_each_seed_its_lone_stream(tmp_path):
+    """Steps of 2 seeds over 1.5 epochs (the last batch of an epoch short): seed i's slice is its lone loader's batch."""
+    write_cil_split(tmp_path / "SeqTrain", 2, rows=10)
+    data = DrivingDataModule(str(tmp_path), batch_size=6, num_workers=0)
+    dataset = data.dataset("SeqTrain", train=True)
+    epoch = [0]
+    seeds = (3, 7)
+    loader = seed_loader(dataset, seeds, 6, ModelBatchCollate("raw"), num_workers=0, epochs=lambda: epoch[0])
+    assert len(loader) == 4  # 20 frames in batches of 6, 6, 6, 2
+    lone = [DataLoader(dataset, batch_size=6, sampler=EpochSampler(len(dataset), seed=s, keys=True,
+                                                                   epochs=lambda: epoch[0]),
+                       collate_fn=ModelBatchCollate("raw")) for s in seeds]
+    for epoch[0] in (0, 1):
+        steps = list(loader)
+        alone = [list(one_seed) for one_seed in lone]
+        assert [len(b["target"][0]) for b in steps] == [6, 6, 6, 2]
+        for step, batch in enumerate(steps):
+            assert batch["image"].shape == (2, len(batch["target"][0]), 3, 88, 200)
+            for i in range(len(seeds)):
+                for key, value in alone[i][step].items():
+                    assert torch.equal(batch[key][i], value), (epoch[0], step, key)
+        assert not torch.equal(steps[0]["target"][0], steps[0]["target"][1])  # two orders, not one
+    first = torch.cat([b["target"][0] for b in steps])
+    assert torch.equal(first.sort(0).values, torch.from_numpy(dataset.index.target[dataset.items]).sort(0).values)
+
+
+def test_seed_loader_refuses_an_augmenting_dataset(tmp_path):
+    write_cil_split(tmp_path / "SeqTrain", 1, rows=4)
+    dataset = DrivingDataModule(str(tmp_path), augment=True).dataset("SeqTrain", train=True)
+    with pytest.raises(ValueError, match="augments"):
+        seed_loader(dataset, (0, 1), 2, ModelBatchCollate("raw"), num_workers=0)

@@ -91,8 +91,9 @@ class _ParallelConvs(torch.autograd.Function):
 
 
 def grouped_frames(frames: Tensor) -> Tensor:
-    """(N, B, 3, H, W) frames of N seeds -> (B, N * 3, H, W), the grouped convs' input; a view, no copy, where
-    the memory is laid out (B, H, W, N, 3) or (B, N, 3, H, W) (`gazeattn.data.seed_batches` delivers the first)."""
+    """(N, B, 3, H, W) frames of N seeds -> (B, N * 3, H, W), the grouped convs' input: a view where the memory
+    is laid out (B, H, W, N, 3) or (B, N, 3, H, W), else a copy (`gazeattn.data.seed_batches` delivers each
+    seed's lone batch, (N, B, H, W, 3), which the `lone` kernels take as it is)."""
     n, b, c, h, w = frames.shape
     return frames.transpose(0, 1).reshape(b, n * c, h, w)
 
