@@ -126,13 +126,14 @@ def vmap_step(seeds: list[int]) -> Callable[[dict], float]:
     return step
 
 
-def bench_raw(seed_counts: list[int], with_vmap: bool) -> float:
-    """Training steps on fixed batches; returns the lone net's one-thread seconds per step."""
+def bench_raw(seed_counts: list[int], with_vmap: bool) -> None:
+    """Training steps on fixed batches, against two lone processes side by side on fixed batches."""
     torch.set_num_threads(1)
     lone_step, lone_batch = training_step(lone_net(0)), fixed_batch(None)
     lone, lone_cpu = timed(lambda: lone_step(lone_batch), 5, 2)
-    print(f"without loading (fixed batches), a training step: lone net, 1 thread: {1e3 * lone:6.1f} ms "
-          f"(cpu {1e3 * lone_cpu:6.1f}); two side by side at best: {2 / lone:5.1f} seed-steps/s")
+    print(f"without loading (fixed batches), a training step: lone net alone, 1 thread: {1e3 * lone:6.1f} ms "
+          f"(cpu {1e3 * lone_cpu:6.1f})")
+    pair = bench_lone_pair("-")[0]
     ways = {"lone kernels, seeds on 2 threads": (1, {"threads": 2}),
             "lone kernels, 2 intra-op threads": (2, {}),
             "batched kernels (grouped convs), 2 intra-op threads": (2, {"kernels": "batched"})}
@@ -145,15 +146,14 @@ def bench_raw(seed_counts: list[int], with_vmap: bool) -> float:
             step = training_step(ensemble(list(range(n)), **kw))
             wall, cpu = timed(lambda step=step, batch=batch: step(batch), 3 if n <= 5 else 2)
             print(f"  N={n:2d} {name:52s} {1e3 * wall:7.1f} ms (cpu {1e3 * cpu:7.1f}): {n / wall:5.1f} "
-                  f"seed-steps/s, {n / wall * lone / 2:4.2f}x two lone nets")
+                  f"seed-steps/s, {n / wall / pair:4.2f}x two lone runs")
         if with_vmap and n == max(seed_counts):
             torch.set_num_threads(2)
             step = vmap_step(list(range(n)))
             wall, cpu = timed(lambda step=step, batch=batch: step(batch), 2)
             print(f"  N={n:2d} {'torch.func vmap, 2 intra-op threads':52s} {1e3 * wall:7.1f} ms (cpu {1e3 * cpu:7.1f}): "
-                  f"{n / wall:5.1f} seed-steps/s, {n / wall * lone / 2:4.2f}x two lone nets")
+                  f"{n / wall:5.1f} seed-steps/s, {n / wall / pair:4.2f}x two lone runs")
     torch.set_num_threads(1)
-    return lone
 
 
 def cpu_seconds(batches: object) -> float:
@@ -166,16 +166,22 @@ def cpu_seconds(batches: object) -> float:
 
 
 def lone_child(root: str, seed: int, sync: str) -> None:
-    """(In a child process) a lone run's training loop over its DrivingDataModule loader: JSON {steps_per_s, cpu}."""
+    """(In a child process) a lone run's training loop over its DrivingDataModule loader (root "-": on a fixed
+    batch): JSON {steps_per_s, cpu}."""
     torch.set_num_threads(1)
     os.environ["PL_GLOBAL_SEED"] = str(seed)
-    data = DrivingDataModule(root, batch_size=BATCH, num_workers=1)
-    data.datasets["train"] = data.dataset("SeqTrain", train=True)  # what setup("fit") indexes, without the val split
     step = training_step(lone_net(seed))
-    batches = iter(data.train_dataloader())
+    if root == "-":
+        batches, fixed = None, fixed_batch(None, seed)
+    else:
+        data = DrivingDataModule(root, batch_size=BATCH, num_workers=1)
+        data.datasets["train"] = data.dataset("SeqTrain", train=True)  # what setup("fit") indexes, less val
+        batches = iter(data.train_dataloader())
 
     def next_batch() -> dict:
         nonlocal batches
+        if batches is None:
+            return fixed
         try:
             return next(batches)
         except StopIteration:
@@ -193,15 +199,17 @@ def lone_child(root: str, seed: int, sync: str) -> None:
     print(json.dumps({"steps_per_s": LONE_STEPS / (time.perf_counter() - t), "cpu": cpu_seconds(batches) - c}))
 
 
-def bench_lone_pair(root: Path) -> tuple[float, float]:
-    """Today's way: two lone runs side by side (processes): (seed-steps per second together, CPU s a seed-step)."""
+def bench_lone_pair(root: Path | str) -> tuple[float, float]:
+    """Today's way: two lone runs side by side (processes; root "-": fixed batches, no loader): (seed-steps per
+    second together, CPU s a seed-step)."""
     with tempfile.TemporaryDirectory() as sync:
         procs = [subprocess.Popen([sys.executable, __file__, "--lone-child", str(root), str(seed), sync],
                                   stdout=subprocess.PIPE, text=True) for seed in (1, 2)]
         rates = [json.loads(p.communicate()[0].strip().splitlines()[-1]) for p in procs]
     total = sum(r["steps_per_s"] for r in rates)
     cpu = sum(r["cpu"] for r in rates) / (2 * LONE_STEPS)
-    print(f"today's way: two lone runs side by side (1 thread, 1 loader worker each), {LONE_STEPS} steps: "
+    how = "1 thread, 1 loader worker each" if root != "-" else "1 thread each, fixed batches"
+    print(f"today's way: two lone runs side by side ({how}), {LONE_STEPS} steps: "
           f"{' + '.join(format(r['steps_per_s'], '.2f') for r in rates)} = {total:5.2f} seed-steps/s; "
           f"cpu {1e3 * cpu:5.1f} ms a seed-step (training processes and their workers)")
     return total, cpu

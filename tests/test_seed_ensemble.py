@@ -1,11 +1,16 @@
 """SeedEnsemble: N seeds of an agent as one model are N lone nets (forward, gradients, Adam steps, state dicts);
 the seed loader gives each seed its lone run's batches."""
 
+import csv
+
 import pytest
 import torch
-from driving_helpers import write_cil_split
+from config_helpers import fit_configs
+from driving_helpers import write_cil_root, write_cil_split
+from lightning.pytorch import Trainer
 from torch.utils.data import DataLoader
 
+from gazeattn.cli import main
 from gazeattn.data.driving_batch import ModelBatchCollate
 from gazeattn.data.driving_datamodule import DrivingDataModule
 from gazeattn.data.resumable import EpochSampler
@@ -13,6 +18,9 @@ from gazeattn.data.seed_batches import seed_loader
 from gazeattn.metrics.control import task_weighted_mse
 from gazeattn.models.cil import CIL, DualBranchCIL
 from gazeattn.models.seed_ensemble import SeedEnsemble, build, grouped_frames
+from gazeattn.runs import CURVE
+from gazeattn.tasks.agent import AgentTask
+from gazeattn.tasks.seed_ensemble_task import SeedEnsembleAgentTask, SeedEnsembleDataModule
 
 WIDTH, B, SEEDS = 0.125, 4, (3, 7, 11)
 LR = 2e-3
@@ -44,6 +52,11 @@ def ensemble_loss(ensemble: SeedEnsemble, batch: dict[str, torch.Tensor]) -> tor
     """The sum over seeds of each seed's task-weighted MSE on its batch: seed i's gradient is its lone loss's."""
     preds = ensemble(batch)
     return sum(task_weighted_mse(preds[i], batch["target"][i]) for i in range(ensemble.n))
+
+
+def read_curve(path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
 
 
 def assert_states_equal(state: dict, lone: dict, rtol: float = 0.0, atol: float = 0.0) -> None:
@@ -206,3 +219,36 @@ def test_seed_loader_refuses_an_augmenting_dataset(tmp_path):
     dataset = DrivingDataModule(str(tmp_path), augment=True).dataset("SeqTrain", train=True)
     with pytest.raises(ValueError, match="augments"):
         seed_loader(dataset, (0, 1), 2, ModelBatchCollate("raw"), num_workers=0)
+
+
+def test_an_ensemble_fit_writes_the_checkpoints_of_lone_fits(tmp_path):
+    """Two seeds, 3 steps: each seed's checkpoint and validation point are those of `gazeattn fit --seed_everything s`."""
+    root = write_cil_root(tmp_path / "cil", train_files=2, val_files=1, rows=12)
+    logs, seeds = tmp_path / "logs", (1, 2)
+    lone_args = [*fit_configs("agents/raw/seed1"), "--data.init_args.root", str(root),
+                 "--data.init_args.batch_size", "4", "--data.init_args.num_workers", "0",
+                 "--model.init_args.model.init_args.width", "0.0625", "--trainer.max_steps", "3",
+                 "--trainer.val_check_interval", "3", "--trainer.logger.init_args.save_dir", str(logs),
+                 "--trainer.precision", "32-true", "--trainer.enable_progress_bar", "false",
+                 "--trainer.enable_model_summary", "false"]
+    for seed in seeds:
+        assert main(["fit", *lone_args, "--seed_everything", str(seed)]) == 0
+    data = SeedEnsembleDataModule(str(root), batch_size=4, num_workers=0, seeds=seeds)
+    task = SeedEnsembleAgentTask(seeds, width=0.0625, dropout=0.0, lr=2e-3, runs=str(tmp_path / "ensemble"))
+    Trainer(max_steps=3, val_check_interval=3, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+            enable_model_summary=False, precision="32-true", accelerator="cpu", devices=1).fit(task, data)
+    states = []
+    for seed in seeds:
+        lone_run, run = logs / "demo" / "agents" / "raw" / f"seed{seed}", tmp_path / "ensemble" / f"seed{seed}"
+        lone = torch.load(lone_run / "checkpoints" / "last.ckpt", weights_only=True)
+        ours = torch.load(run / "checkpoints" / "last.ckpt", weights_only=True)
+        assert ours["global_step"] == lone["global_step"] == 3
+        assert (ours["seed"], ours["train_frames"]) == (lone["seed"], lone["train_frames"]) == (seed, 24)
+        assert_states_equal(ours["state_dict"], lone["state_dict"], 1e-6, 1e-8)  # fused Adam: see above
+        AgentTask(CIL(0.0625, dropout=0.0)).load_state_dict(ours["state_dict"], strict=True)
+        (point,) = read_curve(run / CURVE)
+        (lone_point,) = read_curve(lone_run / CURVE)
+        assert point["step"] == lone_point["step"] == "3"
+        assert float(point["mae"]) == pytest.approx(float(lone_point["mae"]), rel=1e-5)
+        states.append(ours["state_dict"])
+    assert not torch.equal(states[0]["model.image_fc.0.0.weight"], states[1]["model.image_fc.0.0.weight"])
