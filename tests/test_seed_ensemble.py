@@ -2,6 +2,7 @@
 the seed loader gives each seed its lone run's batches."""
 
 import csv
+import shutil
 
 import pytest
 import torch
@@ -18,7 +19,7 @@ from gazeattn.data.seed_batches import seed_loader
 from gazeattn.metrics.control import task_weighted_mse
 from gazeattn.models.cil import CIL, DualBranchCIL
 from gazeattn.models.seed_ensemble import SeedEnsemble, build, grouped_frames
-from gazeattn.runs import CURVE
+from gazeattn.runs import CONFIG, CURVE, TABLE2_ROW
 from gazeattn.tasks.agent import AgentTask
 from gazeattn.tasks.seed_ensemble_task import SeedEnsembleAgentTask, SeedEnsembleDataModule
 
@@ -251,4 +252,11 @@ def test_an_ensemble_fit_writes_the_checkpoints_of_lone_fits(tmp_path):
         assert point["step"] == lone_point["step"] == "3"
         assert float(point["mae"]) == pytest.approx(float(lone_point["mae"]), rel=1e-5)
         states.append(ours["state_dict"])
+    # a lone run folder's config.yaml (the command line's to write): then `gazeattn test` tests it as the lone one
+    shutil.copy(lone_run / CONFIG, run / CONFIG)
+    for folder in (run, lone_run):
+        assert main(["test", "--ckpt_path", str(folder / "checkpoints" / "last.ckpt")]) == 0
+    (row,), (lone_row,) = read_curve(run / TABLE2_ROW), read_curve(lone_run / TABLE2_ROW)
+    assert (row["seed"], row["step"]) == (lone_row["seed"], lone_row["step"]) == ("2", "3")
+    assert float(row["mae"]) == pytest.approx(float(lone_row["mae"]), rel=1e-5)
     assert not torch.equal(states[0]["model.image_fc.0.0.weight"], states[1]["model.image_fc.0.0.weight"])
