@@ -10,11 +10,12 @@ DrivingDataModule's loader (the study's: batch 64, 1 worker, frames converted in
 kernels, the seeds on 2 threads. Lightning's per-step hooks, validation and process start-up are left out of
 both (an ensemble pays start-up and validation loading once for its N seeds).
 
-Also, without loading: a training step on fixed batches (forward, loss, backward, Adam) of a lone net on one
-thread and of ensembles in each way to run them (lone kernels on 2 threads at once, or one kernel at a time on
-2 intra-op threads; batched kernels: grouped convolutions; torch.func's vmap with `--vmap`), and the seed
-loader alone (samples per second). Times: the least wall time of a few steps after warm-up (other processes
-share this machine's cores), and CPU seconds of this process beside it.
+Also, without loading: a training step on fixed batches (forward, loss, backward, Adam) of ensembles in each
+way to run them (lone kernels, the seeds on 2 threads at once or one kernel at a time on 2 intra-op threads;
+batched kernels: grouped convolutions; torch.func's vmap with `--vmap`) against two lone processes on fixed
+batches side by side; the seed loader alone (samples per second); with `--profile`, where an ensemble step's
+time goes (torch.profiler, one thread). Times: the least wall time of a few steps after warm-up (other processes
+share this machine's cores), and CPU seconds (less sensitive to them) beside it.
 
 Data: 3,000 synthetic CoRL2017 frames (15 files, the study's smallest training set) written once under a
 temporary folder by the tests' CoRL2017 writer. `python benchmarks/bench_seed_ensemble.py [--seeds 2 5 10]
@@ -165,6 +166,22 @@ def cpu_seconds(batches: object) -> float:
     return time.process_time() + ticks / os.sysconf("SC_CLK_TCK")
 
 
+def bench_profile(n: int) -> None:
+    """The operators of an ensemble training step (n seeds, lone kernels, one thread) by their own CPU time."""
+    from torch.profiler import ProfilerActivity, profile
+
+    torch.set_num_threads(1)
+    step, batch = training_step(ensemble(list(range(n)))), fixed_batch(n)
+    step(batch)
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        step(batch)
+    events = sorted(prof.key_averages(), key=lambda e: -e.self_cpu_time_total)
+    total = sum(e.self_cpu_time_total for e in events)
+    print(f"where an N={n} step's time goes (one thread, {total / 1e3:.0f} ms of CPU):")
+    for e in events[:8]:
+        print(f"  {e.key:40s} {e.self_cpu_time_total / 1e3:7.1f} ms  {100 * e.self_cpu_time_total / total:4.1f}%")
+
+
 def lone_child(root: str, seed: int, sync: str) -> None:
     """(In a child process) a lone run's training loop over its DrivingDataModule loader (root "-": on a fixed
     batch): JSON {steps_per_s, cpu}."""
@@ -250,12 +267,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[2, 5, 10], help="ensemble sizes")
     parser.add_argument("--vmap", action="store_true", help="also torch.func's vmap (slow: seconds a step)")
+    parser.add_argument("--profile", action="store_true", help="also profile an ensemble step of the most seeds")
     parser.add_argument("--lone-child", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.lone_child:
         return lone_child(args.lone_child[0], int(args.lone_child[1]), args.lone_child[2])
     print(f"CPU: {cpu_summary()}; torch {torch.__version__}, fp32; CIL width {WIDTH}, batch {BATCH}, dropout 0")
     bench_raw(sorted(args.seeds), args.vmap)
+    if args.profile:
+        bench_profile(max(args.seeds))
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         write_cil_split(root / "SeqTrain", FILES, ROWS, episode_rows=500)

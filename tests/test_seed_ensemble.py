@@ -110,7 +110,7 @@ def test_grouped_frames_is_a_view_of_seed_interleaved_memory():
 
 
 @pytest.mark.parametrize("cls", [CIL, DualBranchCIL])
-@pytest.mark.parametrize(("threads", "fused"), [(1, True), (2, True), (1, False)])
+@pytest.mark.parametrize(("threads", "fused"), [(1, True), (2, True), (1, False), (2, False)])
 def test_training_steps_equal_lone_runs(cls, threads, fused):
     """One step: each seed's gradients and Adam's updated weights; then two more: the lone runs' state dicts, bit for
     bit with torch's default Adam; fused, to float rounding (its vector loop splits a stacked tensor elsewhere
@@ -140,6 +140,11 @@ def test_training_steps_equal_lone_runs(cls, threads, fused):
             assert moved.abs().max() == pytest.approx(LR, rel=1e-3)
     for i, net in enumerate(nets):
         assert_states_equal(ensemble.seed_state_dict(i), net.state_dict(), *((1e-6, 1e-8) if fused else (0, 0)))
+    if not fused:  # the trained nets evaluated as Lightning validates, under inference mode
+        with torch.inference_mode():
+            out = ensemble.eval()(batch)
+            for i, net in enumerate(nets):
+                assert torch.equal(out[i], net.eval()(one(batch, i)))
 
 
 def test_batched_kernels_give_the_lone_gradients_to_float_rounding():

@@ -211,8 +211,13 @@ class SeedEnsemble(nn.Module):
             keys = self.conv_keys(prefix)
             return _ParallelConvs.apply(self, prefix, frames, *(self.stacked(k) for k in keys))
         if self.threads > 1:
-            return torch.stack(list(_pool(self.threads).map(lambda i: self.seed_convs(prefix, frames[i], i),
-                                                            range(self.n))))
+            inference = torch.is_inference_mode_enabled()  # grad and inference modes are per thread
+
+            def run(i: int) -> Tensor:
+                with torch.inference_mode(inference), torch.no_grad():
+                    return self.seed_convs(prefix, frames[i], i)
+
+            return torch.stack(list(_pool(self.threads).map(run, range(self.n))))
         return torch.stack([self.seed_convs(prefix, frames[i], i) for i in range(self.n)])
 
     def _linear(self, layer: str, x: Tensor) -> Tensor:
