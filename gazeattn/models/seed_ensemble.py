@@ -1,16 +1,26 @@
 """Seed ensembles: N independent copies of a CIL or dual-branch agent (gazeattn.models.cil) run as one model.
 
-The study trains each agent at several seeds; at its width (1/8) a lone net leaves most of a core idle per step,
-so N seeds train faster as one batched model. Every copy keeps its own weights, batch norm statistics and batch:
-- the convs are grouped convolutions (groups=N) over the seeds' frames stacked along the channels,
-  (B, N * 3, H, W), so seed i's channels only ever meet seed i's kernels; batch norm over the N * C channels
-  normalises each channel of each seed over that seed's batch alone, exactly the lone net's statistics;
-- the linear layers are batched matrix products over (N, B, F) activations (`torch.baddbmm`).
+Every copy keeps its own weights, batch norm statistics and batch ((N, B, ...) inputs, copy i on batch i).
 Every parameter and buffer is stored stacked, (N, *its lone shape), under the lone net's state-dict key, so
-`seed_state_dict(i)` is seed i's lone state dict (loads into a plain CIL with strict=True) and
-`from_nets` / `load_seed_state_dict` go the other way: an ensemble trained by Adam (elementwise, no weight
-decay coupling) is N lone runs, to float rounding. `build` gives each seed the initialisation a lone run of
-that seed gets (`torch.manual_seed(seed)`, then the net, as `gazeattn fit --seed_everything seed` does).
+`seed_state_dict(i)` is seed i's lone state dict (it loads into a plain CIL with strict=True), and a
+`SeedEnsemble(nets)` of lone nets and `load_seed_state_dict` go the other way. Adam is elementwise (and the
+agents train without weight decay), so one Adam over the stacked weights is N lone Adams. `build` gives each
+seed the initialisation a lone run of that seed gets (`torch.manual_seed(seed)`, then the net, as
+`gazeattn fit --seed_everything seed` does: tests/test_seed_ensemble.py checks it against the command).
+
+Two ways to run the copies (`kernels`):
+- `lone` (the default): each seed's layers on its own batch with the lone net's kernels, the seeds' conv stacks on
+  `threads` threads at once (forward and backward: their graphs are independent). The values are a lone net's,
+  bit for bit (gradients included; Adam's fused kernel then rounds a few weights 1 ulp apart).
+- `batched`: one grouped convolution per layer (groups=N) over the seeds' frames stacked along the channels,
+  (B, N * 3, H, W), so seed i's channels only meet seed i's kernels, batch norm over the N * C channels (each
+  seed's channel normalised over its own batch: the lone statistics), batched matrix products (`torch.baddbmm`)
+  for the linear layers. The same values to float rounding.
+On a 2-core AMD EPYC (Zen 3, AVX2, fp32, 2026-12-23; benchmarks/bench_seed_ensemble.py) at the study's size
+(width 1/8, batch 64) the convolutions are ~70% of a step and oneDNN's grouped ones cost 2-4x the lone ones per
+seed: a 10-seed step took 3.3 s of CPU batched, 3.7 s under torch.func's vmap (which batches convs the same way),
+0.9 s with the lone kernels, against 0.09-0.11 s for a lone net. So a seed costs what it costs alone; what an
+ensemble saves is the processes (start-up, loader workers, contention between them), not compute.
 
 Dropout: the study trains without it (dropout 0), where an ensemble equals its lone runs. With dropout > 0
 each seed draws masks of its own, but not the lone run's masks (a lone run draws them from the global RNG,
