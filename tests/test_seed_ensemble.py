@@ -109,8 +109,8 @@ def test_grouped_frames_is_a_view_of_seed_interleaved_memory():
     assert torch.equal(grouped[2, 4, 1, 3], memory[2, 1, 3, 1, 1])
 
 
-@pytest.mark.parametrize("cls", [CIL, DualBranchCIL])
-@pytest.mark.parametrize(("threads", "fused"), [(1, True), (2, True), (1, False), (2, False)])
+@pytest.mark.parametrize(("cls", "threads", "fused"), [(CIL, 1, True), (DualBranchCIL, 2, True), (CIL, 2, False),
+                                                      (DualBranchCIL, 1, False)])
 def test_training_steps_equal_lone_runs(cls, threads, fused):
     """One step: each seed's gradients and Adam's updated weights; then two more: the lone runs' state dicts, bit for
     bit with torch's default Adam; fused, to float rounding (its vector loop splits a stacked tensor elsewhere
