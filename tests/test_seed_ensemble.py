@@ -16,6 +16,7 @@ from gazeattn.data.driving_batch import ModelBatchCollate
 from gazeattn.data.driving_datamodule import DrivingDataModule
 from gazeattn.data.resumable import EpochSampler
 from gazeattn.data.seed_batches import seed_loader
+from gazeattn.errors import GazeattnError
 from gazeattn.metrics.control import task_weighted_mse
 from gazeattn.models.cil import CIL, DualBranchCIL
 from gazeattn.models.seed_ensemble import SeedEnsemble, build, grouped_frames
@@ -265,3 +266,13 @@ def test_an_ensemble_fit_writes_the_checkpoints_of_lone_fits(tmp_path):
     assert (row["seed"], row["step"]) == (lone_row["seed"], lone_row["step"]) == ("2", "3")
     assert float(row["mae"]) == pytest.approx(float(lone_row["mae"]), rel=1e-5)
     assert not torch.equal(states[0]["model.image_fc.0.0.weight"], states[1]["model.image_fc.0.0.weight"])
+
+
+def test_an_ensemble_fit_refuses_a_runs_folder_inside_its_data(tmp_path):
+    root = write_cil_root(tmp_path / "cil", train_files=1, val_files=1, rows=8)
+    task = SeedEnsembleAgentTask((1, 2), width=0.0625, dropout=0.0, runs=str(root / "runs"))
+    trainer = Trainer(max_steps=1, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+                      enable_model_summary=False, accelerator="cpu", devices=1)
+    with pytest.raises(GazeattnError, match="runs"):
+        trainer.fit(task, SeedEnsembleDataModule(str(root), batch_size=4, num_workers=0, seeds=(1, 2)))
+    assert not (root / "runs").exists()

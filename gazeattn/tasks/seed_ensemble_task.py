@@ -37,6 +37,7 @@ from gazeattn.metrics.control import (
 )
 from gazeattn.models.cil import CIL, DualBranchCIL
 from gazeattn.models.seed_ensemble import Kernels, build
+from gazeattn.ownership import claim, refuse_inside
 from gazeattn.precision import choose
 from gazeattn.runs import CURVE, write_curve_point
 from gazeattn.tasks.agent import TRAIN_FRAMES_KEY
@@ -102,6 +103,9 @@ class SeedEnsembleAgentTask(LightningModule):
         datamodule = self.trainer.datamodule
         if stage == "fit" and isinstance(datamodule, DrivingDataModule):
             self.train_frames = datamodule.train_frames()
+            if self.hparams.runs and self.trainer.is_global_zero:  # refused before anything is written
+                refuse_inside(self.hparams.runs, [datamodule.root], "seed ensemble fit")
+                claim(self.hparams.runs, "seed ensemble fit")
 
     def forward(self, batch: dict[str, Tensor]) -> Tensor:
         """Controls (N, B, 4) of a seeds' batch, float32."""
