@@ -234,6 +234,7 @@ def test_an_ensemble_fit_writes_the_checkpoints_of_lone_fits(tmp_path):
     logs, seeds = tmp_path / "logs", (1, 2)
     lone_args = [*fit_configs("agents/raw/seed1"), "--data.init_args.root", str(root),
                  "--data.init_args.batch_size", "4", "--data.init_args.num_workers", "0",
+                 "--data.init_args.val_files", "0",  # two SeqTrain files: SeqVal validates, as the ensemble's
                  "--model.init_args.model.init_args.width", "0.0625", "--trainer.max_steps", "3",
                  "--trainer.val_check_interval", "3", "--trainer.logger.init_args.save_dir", str(logs),
                  "--trainer.precision", "32-true", "--trainer.enable_progress_bar", "false",
