@@ -245,11 +245,13 @@ def check_fit(device: torch.device, steps: int = 3) -> str:
         data, runs = Path(tmp, "data"), Path(tmp, "runs")
         synth = ["synth", "--config", str(ROOT / "configs/demo/synth.yaml"), "--out", str(data), "--workers", "1",
                  "--recordings", "null", "--cil.frames_per_file", "16", "--cil.chunk_files", "1",
-                 "--cil.train", "[{town: Town01, files: 1}]", "--cil.val", "[{town: Town01, files: 1}]"]
+                 "--cil.train", "[{town: Town01, files: 1}, {town: Town01, files: 1}]",  # the second: validation
+                 "--cil.val", "[{town: Town01, files: 1}]"]
         configs = [arg for c in ("trainer/agent", "data/driving", "agents/raw", "demo/agents")
                    for arg in ("--config", str(ROOT / "configs" / f"{c}.yaml"))]
         common = [*configs, "--data.init_args.root", str(data / "corl2017"), "--data.init_args.batch_size", "8",
-                  "--data.init_args.num_workers", "0", "--trainer.enable_progress_bar", "false",
+                  "--data.init_args.num_workers", "0", "--data.init_args.val_files", "1",
+                  "--trainer.enable_progress_bar", "false",
                   "--trainer.enable_model_summary", "false", "--trainer.accelerator", accelerator,
                   "--trainer.devices", "1", "--trainer.logger.init_args.save_dir", str(runs),
                   "--trainer.logger.init_args.name", "gpu_check", "--trainer.logger.init_args.version", "raw"]

@@ -6,8 +6,8 @@ then the paper's two comparisons with 95% intervals and verdicts (gazeattn.stats
   frames and on driving frames;
 - each model's driving frames against its traffic frames: KLD below, CC above (driving is easier).
 
-Both read the runs' test frames (`test_scores.npz`). Runs of one model (its `model` name) on one test data set
-are its seeds. With several seeds a side, the interval is over seeds and frames (gazeattn.stats: the crossed
+Both read the runs' test frames (`test_scores.npz`). The `seed<k>` run folders of one folder, tested on one data
+set, are one model's seeds; any other run is a model of its own. With several seeds a side, the interval is over seeds and frames (gazeattn.stats: the crossed
 design where both sides scored the same frames, else a t interval over the seeds' means; driving against
 traffic pairs each seed's two means); with one run a side it resamples that run's test frames alone, which
 holds the frames' noise only, not the training's, so its verdict is withheld ("one run": another seed would
@@ -19,6 +19,7 @@ existed) gets n/a.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -154,19 +155,30 @@ def build(runs: Sequence[str | Path], reference: str = REFERENCE) -> Table1:
     scores = [read_test_scores(f.parent, suffix_of_row(f))
               if test_scores_path(f.parent, suffix_of_row(f)).is_file() else None for f in files]
     table = Table1(rows, scores, reference)
-    seeds: dict[tuple[str, str], list[Scores]] = {}  # (model, data set) -> its runs' scores: its seeds
-    for row, mine in zip(rows, scores, strict=True):
+    # (model, data set, the model's folder) -> its runs' scores: its seeds, the seed<k> folders of one folder
+    seeds: dict[tuple[str, str, Path], list[Scores]] = {}
+    for file, row, mine in zip(files, rows, scores, strict=True):
         if mine is not None:
-            seeds.setdefault((str(row["model"]), str(row["dataset"])), []).append(mine)
+            seeds.setdefault((str(row["model"]), str(row["dataset"]), model_folder(file.parent)), []).append(mine)
+    refs: dict[str, list[Scores]] = {}
+    for (name, data, _), runs_of in seeds.items():
+        if name == reference:
+            refs.setdefault(data, runs_of)
     several = len({str(r["dataset"]) for r in rows}) > 1  # then a comparison's name says its data set
-    for (name, data), runs_of in seeds.items():
+    for (name, data, _), runs_of in seeds.items():
         on = f"{name} on {data or 'an unnamed data set'}" if several else name
         table.driving.append((name, *_driving(runs_of, on)))
         table.driving_data.append(data)
-        if name != reference and (reference, data) in seeds:
-            table.against.append((name, *_against(seeds[(reference, data)], runs_of, on)))
+        if name != reference and data in refs:
+            table.against.append((name, *_against(refs[data], runs_of, on)))
             table.against_data.append(data)
     return table
+
+
+def model_folder(run: Path) -> Path:
+    """The folder of the model a run is a seed of: the parent of a `seed<k>` run folder, else the run itself (runs
+    in other folders are other models, even of one class)."""
+    return run.parent if re.fullmatch(r"seed\d+", run.name) else run
 
 
 def cell(c: Comparison) -> str:
