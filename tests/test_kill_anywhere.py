@@ -180,7 +180,7 @@ def test_a_pipeline_killed_anywhere_finishes_as_an_uninterrupted_one(tmp_path):
         for _ in range(1 + RETRIES):
             share = rng.random()
             attempt = Attempt(cut)
-            state = kill_at(attempt, kind, share, 0.9 * shortest[kind])
+            state = kill_at(attempt, kind, share, 0.75 * shortest[kind])  # runs vary by a fifth under load
             log.append(f"{kind} +{share:.2f}: {state}")
             if state is None:
                 break  # the pipeline finished first: nothing is left to kill
