@@ -180,7 +180,9 @@ def test_a_pipeline_killed_anywhere_finishes_as_an_uninterrupted_one(tmp_path):
         for _ in range(1 + RETRIES):
             share = rng.random()
             attempt = Attempt(cut)
-            state = kill_at(attempt, kind, share, 0.75 * shortest[kind])  # runs vary by a fifth under load
+            # within half the shortest span: the uninterrupted run goes first in make test, beside the other worker's
+            # heaviest test, and later attempts ran up to twice as fast (a report then finished before its kill)
+            state = kill_at(attempt, kind, share, 0.5 * shortest[kind])
             log.append(f"{kind} +{share:.2f}: {state}")
             if state is None:
                 break  # the pipeline finished first: nothing is left to kill

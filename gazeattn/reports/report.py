@@ -25,14 +25,13 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from gazeattn import ownership
 from gazeattn.data.sidecars import read_mean_map as read_sidecar_mean_map
 from gazeattn.data.sidecars import read_sidecar_row
 from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
 from gazeattn.reports import figures, learning, table1, table3
 from gazeattn.reports.blind import BLIND_AGENTS
-from gazeattn.reports.rows import Drive, DriveNames, Inputs, check_rows_out, write_rows
+from gazeattn.reports.rows import Drive, DriveNames, start_report, write_rows
 from gazeattn.reports.table2 import (
     CONTROL,
     Against,
@@ -466,12 +465,7 @@ def report(
     what = "gazeattn report"
     args = {"gaze_runs": gaze_runs, "agents": agents, "seeds": seeds, "agent_run": agent_run, "lam": lam,
             "speed_factor": speed_factor, "drive_run": drive_run, "attribution": attribution, "notes": notes}
-    ownership.claim(out, what)
-    if rows is not None:
-        rows_out = None  # a report written from rows has nothing to add to them (a config's rows_out is for runs)
-    if rows_out is not None:
-        check_rows_out(rows_out, what)
-    inputs = Inputs.open(logs, cil_root, rows, what, args)
+    inputs, rows_out = start_report(out, logs, cil_root, rows, rows_out, what, args)
     logs, out = inputs.logs, Path(out)
     out.mkdir(parents=True, exist_ok=True)
     gaze = table1.build([logs / r for r in gaze_runs])

@@ -57,7 +57,7 @@ from gazeattn.runs import (
     write_table2_row,
 )
 
-__all__ = ["MANIFEST", "Drive", "DriveNames", "Inputs", "check_rows_out", "write_rows"]
+__all__ = ["MANIFEST", "Drive", "DriveNames", "Inputs", "check_rows_out", "start_report", "write_rows"]
 
 MANIFEST = "rows.json"
 EPISODES_GZ = EPISODES + ".gz"  # the drive's episode lines, gzipped (a 2,900-episode drive: 1.8 MB, 53 KB)
@@ -275,6 +275,18 @@ def _floor_files(floors: Mapping[int | None, Floor], dest: Path) -> None:
         meta = {"train_files": train_files, "hold_out": floor.hold_out, "speed_factor": floor.speed_factor,
                 "curves": {"words": c.words, "split": c.split, "floor": dict(c.floor)}}
         (folder / FLOOR).write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+
+
+def start_report(out: str | Path, logs: str | Path, cil_root: str | Path | None, rows: str | Path | None,
+                 rows_out: str | Path | None, what: str, args: Mapping[str, object]) -> tuple[Inputs, Path | None]:
+    """A report's start: its folder claimed, where its rows go checked (none when it is written from rows: it has
+    nothing to add to them, a config's rows_out is for runs), and what it reads opened."""
+    ownership.claim(out, what)
+    if rows is not None:
+        rows_out = None
+    if rows_out is not None:
+        check_rows_out(rows_out, what)
+    return Inputs.open(logs, cil_root, rows, what, args), None if rows_out is None else Path(rows_out)
 
 
 def check_rows_out(dest: str | Path, what: str) -> None:

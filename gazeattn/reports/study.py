@@ -27,7 +27,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from gazeattn import ownership
 from gazeattn.errors import DataError
 from gazeattn.io import atomic_path
 from gazeattn.reports import figures, learning, table1
@@ -44,7 +43,7 @@ from gazeattn.reports.report import (
     verdict_markdown,
     write_report,
 )
-from gazeattn.reports.rows import Inputs, check_rows_out, write_rows
+from gazeattn.reports.rows import Inputs, start_report, write_rows
 from gazeattn.reports.table2 import (
     CONTROL,
     REFERENCE,
@@ -358,12 +357,7 @@ def study_report(
     what = "gazeattn study-report"
     args = {"gaze_runs": gaze_runs, "agents": agents, "seeds": seeds, "sizes": sizes, "agent_run": agent_run,
             "speed_factor": speed_factor, "drive_run": drive_run, "attribution": attribution, "notes": notes}
-    ownership.claim(out, what)
-    if rows is not None:
-        rows_out = None  # a report written from rows has nothing to add to them (a config's rows_out is for runs)
-    if rows_out is not None:
-        check_rows_out(rows_out, what)
-    inputs = Inputs.open(logs, cil_root, rows, what, args)
+    inputs, rows_out = start_report(out, logs, cil_root, rows, rows_out, what, args)
     logs, out = inputs.logs, Path(out)
     if not sizes or sorted(sizes) != list(sizes) or len(set(sizes)) != len(sizes):
         raise DataError("sizes", f"expected training-set sizes (train files) smallest first, got {sizes}")
