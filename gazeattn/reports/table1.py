@@ -95,7 +95,6 @@ def _against(refs: Sequence[Scores], others: Sequence[Scores], name: str) -> tup
     """The reference minus the other model (each a list of its seeds' runs) on every score and subset; the frames
     compared (of one seed); whether paired."""
     matched = _matched(refs[0], others[0]) if _same_frames(refs) and _same_frames(others) else None
-    one_each = len(refs) == 1 and len(others) == 1
     out: dict[str, Comparison] = {}
     frames = 0
     for subset in SUBSETS:
@@ -116,7 +115,7 @@ def _against(refs: Sequence[Scores], others: Sequence[Scores], name: str) -> tup
             b = [o[score][pick[1]] for o, pick in zip(others, picks, strict=False)]
             out[f"{score}{suffix}"] = compare(
                 f"{label} {subset}: against {name}", a, b, claim="above" if higher else "below",
-                higher_is_better=higher, paired=matched is not None and (one_each or len(refs) == len(others)),
+                higher_is_better=higher, paired=matched is not None and len(refs) == len(others),
                 items="test frames", items_verdict=False)
     return out, frames, matched is not None
 
